@@ -1,0 +1,50 @@
+"""Atomic file writing: every file a run writes goes through here."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def write_atomic(path: str | Path, write: Callable[[io.BufferedWriter], None]) -> Path:
+    """Write a file through a temporary file in the same folder, then rename it into place.
+
+    A reader never sees a half-written file, and an interrupted write leaves the previous
+    version (or nothing) behind.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_json(path: str | Path, data: Any) -> Path:
+    """Write ``data`` as indented JSON, atomically."""
+    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+    return write_atomic(path, lambda handle: handle.write(text.encode()))
+
+
+def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
+    """Write arrays to a compressed ``.npz``, atomically."""
+    return write_atomic(path, lambda handle: np.savez_compressed(handle, **arrays))
+
+
+def write_figure(path: str | Path, figure: Any, dpi: int = 120) -> Path:
+    """Save a matplotlib figure as PNG, atomically."""
+    return write_atomic(path, lambda handle: figure.savefig(handle, format="png", dpi=dpi))

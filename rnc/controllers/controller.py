@@ -1,0 +1,58 @@
+"""Controller: the interface every controller implements (numpy only)."""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+
+class Controller(abc.ABC):
+    """A joint-torque controller called once per control period.
+
+    A controller sees only what a real robot's computer sees: the time, the measured joint
+    positions and velocities, and the reference. Model-based baselines may hold a model of
+    their own; the neural controller holds none.
+
+    Attributes:
+        dof: number of actuated joints.
+    """
+
+    dof: int
+
+    @abc.abstractmethod
+    def step(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_ref: np.ndarray,
+        v_ref: np.ndarray,
+        a_ref: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Compute the torque to apply now.
+
+        Args:
+            t: time [s].
+            q: measured joint positions [rad].
+            v: measured joint velocities [rad/s].
+            q_ref: reference positions [rad].
+            v_ref: reference velocities [rad/s].
+            a_ref: reference accelerations [rad/s^2], for controllers that use them.
+
+        Returns:
+            The joint torques U [N m].
+        """
+
+    def reset(self) -> None:  # noqa: B027 (optional hook: stateless controllers need nothing)
+        """Forget all state, as before the first step."""
+
+    @property
+    def feedforward(self) -> np.ndarray:
+        """The model-compensating part of the last torque [N m] (U_NC for the neural one)."""
+        return np.zeros(self.dof)
+
+    @property
+    def lyapunov(self) -> float:
+        """The controller's Lyapunov value after the last step, NaN where it has none."""
+        return float("nan")

@@ -1,0 +1,234 @@
+"""The paper's robust neural controller, blind to the model (numpy and the standard library only).
+
+U = U_NC - Lambda2 phi - Lambda1 phi_dot (eq. 5), U_NC = W2^T tanh(W1^T X) (eq. 8), with
+X = (q, v), and the weights tuned online by the Lyapunov-derived law (eq. 18) through the
+pseudo-inverse of dU_NC/dW (eq. 19). The controller sees measured joint positions and
+velocities, the reference, and the torques it applied itself; it never sees a model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..exceptions import ConfigError, RncError
+from ._gains import GainLike, gain_matrix
+from .controller import Controller
+
+
+class SingularJacobianError(RncError, ArithmeticError):
+    """dU_NC/dW (dU_NC/dW)^T is singular and the pseudo-inverse has no damping."""
+
+
+@dataclass(frozen=True)
+class NeuralConfig:
+    """Every constant of the neural control law, with the paper's values where it gives them.
+
+    Attributes:
+        lambda1: velocity gain Lambda1 of eq. 5 [N m s/rad] (paper: 15); a scalar, one value
+            per joint or a symmetric positive-definite matrix.
+        lambda2: position gain Lambda2 of eq. 5 [N m/rad] (paper: 50), shaped like lambda1.
+        psi: learning-law gain psi of eq. 13 [1/s] (paper: 2).
+        phi_gain: weight Gamma of phi in the law [N m/(rad s)]; 1 is the paper's eq. 18.
+            Deriving the law from V = e^T Gamma^-1 e / 2 + phi^T Lambda1 phi / 2 gives
+            "- Gamma phi" with the same V_dot <= 0 argument.
+        hidden: number m of hidden neurons (paper: 1).
+        weight_scale: standard deviation of the initial weights (this project's choice).
+        seed: seed of the initial weights.
+        damping: lambda in the damped pseudo-inverse J^T (J J^T + lambda I)^-1 [N^2 m^2 per
+            unit weight^2]; 0 is eq. 19 exactly. With m = 1, J J^T loses rank whenever the one
+            hidden output crosses 0, and under the paper's hard noise the undamped law failed
+            (measured: see README); 1e-3 is the default.
+        u_dot_time_constant: time constant of the first-order low-pass on the backward
+            difference that estimates U_dot [s]. 0 is the literal estimate
+            (U_k - U_{k-1}) / dt, which diverges at 1 kHz (measured: see README); 0.02 s is
+            the default.
+        x_dot_time_constant: the same for the estimate of X_dot [s]; 0 is the backward
+            difference (X_k - X_{k-1}) / dt.
+        u_dot_weight: factor beta on the U_dot estimate in the law; 1 is the paper.
+    """
+
+    lambda1: GainLike = 15.0
+    lambda2: GainLike = 50.0
+    psi: float = 2.0
+    phi_gain: GainLike = 1.0
+    hidden: int = 1
+    weight_scale: float = 0.1
+    seed: int = 0
+    damping: float = 1e-3
+    u_dot_time_constant: float = 0.02
+    x_dot_time_constant: float = 0.0
+    u_dot_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("psi", "weight_scale"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0.0):
+                raise ConfigError(f"{name} must be > 0, got {value}")
+        for name in ("damping", "u_dot_time_constant", "x_dot_time_constant", "u_dot_weight"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ConfigError(f"{name} must be >= 0, got {value}")
+        if int(self.hidden) != self.hidden or self.hidden < 1:
+            raise ConfigError(f"hidden must be a whole number >= 1, got {self.hidden}")
+
+    @classmethod
+    def literal(cls, **overrides: object) -> NeuralConfig:
+        """The paper's law discretised literally: backward differences, no damping."""
+        return replace(cls(u_dot_time_constant=0.0, x_dot_time_constant=0.0, damping=0.0),
+                       **overrides)  # type: ignore[arg-type]
+
+
+def network_output(w1: np.ndarray, w2: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """U_NC = W2^T tanh(W1^T X), eq. 8.
+
+    Args:
+        w1: hidden-layer weights, n x m (column j feeds hidden neuron j).
+        w2: output-layer weights, m x d (column r feeds output r).
+        x: network input X = (q, v), length n.
+    """
+    return w2.T @ np.tanh(w1.T @ x)
+
+
+def network_jacobians(
+    w1: np.ndarray, w2: np.ndarray, x: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """dU_NC/dW and dU_NC/dX of eq. 16.
+
+    W is ordered as the paper's W = (W1, W2): first W1 neuron by neuron (W1_j = column j of
+    ``w1``), then W2 output by output (W2_r = column r of ``w2``).
+
+    Returns:
+        ``(jac_w, jac_x)``: d x (m n + m d) and d x n.
+    """
+    n, m = w1.shape
+    d = w2.shape[1]
+    h = np.tanh(w1.T @ x)
+    slope = 1.0 - h * h
+    # dU_r/dW1[i, j] = W2[j, r] (1 - h_j^2) x_i, laid out at column j n + i.
+    jac_w1 = ((w2 * slope[:, None]).T[:, :, None] * x[None, None, :]).reshape(d, m * n)
+    # dU_r/dW2[j, r'] = delta(r, r') h_j, laid out at column r' m + j.
+    jac_w2 = np.kron(np.eye(d), h[None, :])
+    jac_x = (w2.T * slope[None, :]) @ w1.T
+    return np.hstack([jac_w1, jac_w2]), jac_x
+
+
+def pseudo_inverse(jac: np.ndarray, damping: float = 0.0) -> np.ndarray:
+    """J^T (J J^T + damping I)^-1: the Moore-Penrose pseudo-inverse of eq. 19 at damping 0.
+
+    Raises:
+        SingularJacobianError: J J^T + damping I is singular.
+    """
+    gram = jac @ jac.T + damping * np.eye(jac.shape[0])
+    try:
+        return jac.T @ np.linalg.inv(gram)
+    except np.linalg.LinAlgError as error:
+        raise SingularJacobianError(
+            "dU_NC/dW has lost rank (J J^T singular); set a damping > 0"
+        ) from error
+
+
+class NeuralController(Controller):
+    """The robust neural controller (eqs. 5, 8, 18, 19), blind to the robot's model.
+
+    Each step integrates the learning law over the interval since the previous step
+    (explicit Euler, with the measured interval), computes U_NC and U from the new weights,
+    and evaluates the law's right-hand side for the next interval.
+
+    Args:
+        dof: number of actuated joints d.
+        config: the law's constants.
+
+    Attributes:
+        w1: hidden-layer weights, n x m with n = 2 d.
+        w2: output-layer weights, m x d.
+    """
+
+    def __init__(self, dof: int, config: NeuralConfig | None = None) -> None:
+        if int(dof) != dof or dof < 1:
+            raise ConfigError(f"dof must be a whole number >= 1, got {dof}")
+        self.dof = int(dof)
+        self.config = config or NeuralConfig()
+        c = self.config
+        self.lambda1 = gain_matrix(c.lambda1, self.dof, "lambda1")
+        self.lambda2 = gain_matrix(c.lambda2, self.dof, "lambda2")
+        self.phi_gain = gain_matrix(c.phi_gain, self.dof, "phi_gain")
+        self._phi_gain_inv = np.linalg.inv(self.phi_gain)
+        self.reset()
+
+    def reset(self) -> None:
+        """Draw the initial weights again and forget the derivative estimates."""
+        c, n, d = self.config, 2 * self.dof, self.dof
+        rng = np.random.default_rng(c.seed)
+        self.w1 = rng.normal(0.0, c.weight_scale, (n, c.hidden))
+        self.w2 = rng.normal(0.0, c.weight_scale, (c.hidden, d))
+        self._w_dot = np.zeros(self.w1.size + self.w2.size)
+        self._t_prev: float | None = None
+        self._u_prev = np.zeros(d)
+        self._x_prev = np.zeros(n)
+        self._u_dot = np.zeros(d)
+        self._x_dot = np.zeros(n)
+        self._u_nc = np.zeros(d)
+        self._lyapunov = float("nan")
+
+    @property
+    def weights(self) -> np.ndarray:
+        """All weights W = (W1, W2) as one vector, in the order of :func:`network_jacobians`."""
+        return np.concatenate([self.w1.T.ravel(), self.w2.T.ravel()])
+
+    @property
+    def feedforward(self) -> np.ndarray:
+        """U_NC of the last step [N m]."""
+        return self._u_nc.copy()
+
+    @property
+    def lyapunov(self) -> float:
+        """V of eq. 9 at the last step: (U - U_NC)^T Gamma^-1 (U - U_NC)/2 + phi^T Lambda1 phi/2."""
+        return self._lyapunov
+
+    def step(self, t, q, v, q_ref, v_ref, a_ref=None):  # type: ignore[no-untyped-def]
+        """See :meth:`Controller.step`; ``a_ref`` is not used."""
+        c = self.config
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        x = np.concatenate([q, v])
+        if self._t_prev is not None:
+            dt = t - self._t_prev
+            if not dt > 0.0:
+                raise ConfigError(f"time must increase between steps: {self._t_prev} -> {t}")
+            self._apply_weight_step(dt)
+        u_nc = network_output(self.w1, self.w2, x)
+        phi = q - q_ref
+        u = u_nc - self.lambda2 @ phi - self.lambda1 @ (v - v_ref)  # eq. 5
+        if self._t_prev is not None:
+            self._u_dot = _low_pass(self._u_dot, (u - self._u_prev) / dt, dt,
+                                    c.u_dot_time_constant)
+            self._x_dot = _low_pass(self._x_dot, (x - self._x_prev) / dt, dt,
+                                    c.x_dot_time_constant)
+        self._w_dot = self._learning_law(x, u, u_nc, phi)
+        e = u - u_nc
+        self._lyapunov = 0.5 * float(e @ self._phi_gain_inv @ e + phi @ self.lambda1 @ phi)
+        self._t_prev, self._u_prev, self._x_prev, self._u_nc = float(t), u, x, u_nc
+        return u
+
+    def _learning_law(self, x: np.ndarray, u: np.ndarray, u_nc: np.ndarray,
+                      phi: np.ndarray) -> np.ndarray:
+        """W_dot of eq. 18: pinv(dU_NC/dW) (U_dot + psi (U - U_NC) - dU_NC/dX X_dot - Gamma phi)."""
+        c = self.config
+        jac_w, jac_x = network_jacobians(self.w1, self.w2, x)
+        rhs = (c.u_dot_weight * self._u_dot + c.psi * (u - u_nc) - jac_x @ self._x_dot
+               - self.phi_gain @ phi)
+        return pseudo_inverse(jac_w, c.damping) @ rhs
+
+    def _apply_weight_step(self, dt: float) -> None:
+        n, m = self.w1.shape
+        step = dt * self._w_dot
+        self.w1 = self.w1 + step[: n * m].reshape(m, n).T
+        self.w2 = self.w2 + step[n * m:].reshape(self.dof, m).T
+
+
+def _low_pass(previous: np.ndarray, raw: np.ndarray, dt: float, tau: float) -> np.ndarray:
+    """First-order low-pass tau y' + y = raw, backward Euler; tau = 0 passes ``raw`` through."""
+    alpha = dt / (tau + dt)
+    return previous + alpha * (raw - previous)

@@ -1,0 +1,28 @@
+"""PD: the visco-elastic term alone, the neural controller's baseline (numpy only)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._gains import gain_matrix
+from .controller import Controller
+
+
+class PDController(Controller):
+    """U = -Kp (q - q_ref) - Kd (v - v_ref).
+
+    Args:
+        dof: number of joints.
+        kp: position gain [N m/rad]: a scalar, one value per joint, or a d x d matrix.
+        kd: velocity gain [N m s/rad], shaped like ``kp``.
+    """
+
+    def __init__(self, dof: int, kp: float | np.ndarray = 50.0,
+                 kd: float | np.ndarray = 15.0) -> None:
+        self.dof = dof
+        self.kp = gain_matrix(kp, dof, "kp")
+        self.kd = gain_matrix(kd, dof, "kd")
+
+    def step(self, t, q, v, q_ref, v_ref, a_ref=None):  # type: ignore[no-untyped-def]
+        """See :meth:`Controller.step`."""
+        return -self.kp @ (np.asarray(q) - q_ref) - self.kd @ (np.asarray(v) - v_ref)

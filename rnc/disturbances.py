@@ -1,0 +1,71 @@
+"""Disturbances the plant applies: actuator torque noise and sudden link-mass changes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import ConfigError
+
+
+@dataclass(frozen=True)
+class TorqueNoise:
+    """White torque noise added to every actuator, drawn once per control period.
+
+    The paper says only "white noise ... with random normally distributed amplitude" and a
+    "maximum amplitude A_WN". Read here as a zero-mean normal with standard deviation
+    ``amplitude / 3`` (so 99.7 % of draws fall inside the bound), clipped to +/- ``amplitude``
+    so that the stated maximum holds; independent per joint and per control period, and held
+    constant over the period like the controller's torque (zero-order hold).
+
+    Attributes:
+        amplitude: maximum amplitude A_WN [N m]; 0 disables the noise.
+        seed: seed of the noise generator.
+        sigmas: standard deviation as a fraction of ``amplitude`` (1/3 by default).
+    """
+
+    amplitude: float
+    seed: int = 0
+    sigmas: float = 3.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.amplitude) and self.amplitude >= 0.0):
+            raise ConfigError(f"noise amplitude must be >= 0 [N m], got {self.amplitude}")
+        if not (np.isfinite(self.sigmas) and self.sigmas > 0.0):
+            raise ConfigError(f"noise sigmas must be > 0, got {self.sigmas}")
+
+    def generator(self) -> np.random.Generator:
+        """A fresh generator for this noise (same seed, same draws)."""
+        return np.random.default_rng(self.seed)
+
+    def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        """One draw per joint [N m]."""
+        if self.amplitude == 0.0:
+            return np.zeros(size)
+        draw = rng.normal(0.0, self.amplitude / self.sigmas, size)
+        return np.clip(draw, -self.amplitude, self.amplitude)
+
+
+@dataclass(frozen=True)
+class LoadChange:
+    """A sudden change of one link's mass at a given time (the paper's load step).
+
+    The link keeps its centre of mass and its rotational inertia scales with the mass.
+
+    Attributes:
+        link: name of the link whose mass changes.
+        mass: new mass [kg].
+        time: time of the change [s]; it acts from the first control period starting at or
+            after this time.
+    """
+
+    link: str
+    mass: float
+    time: float
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.mass) and self.mass > 0.0):
+            raise ConfigError(f"load change mass must be > 0 [kg], got {self.mass}")
+        if not (np.isfinite(self.time) and self.time >= 0.0):
+            raise ConfigError(f"load change time must be >= 0 [s], got {self.time}")

@@ -1,0 +1,160 @@
+"""Plant: the simulated arm, integrated with Pinocchio's ABA under a zero-order hold."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from .disturbances import LoadChange, TorqueNoise
+from .exceptions import ConfigError
+from .robot import Robot
+
+Integrator = Literal["semi_implicit_euler", "rk4"]
+INTEGRATORS: tuple[str, ...] = ("semi_implicit_euler", "rk4")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """How the plant is simulated (all choices the paper leaves open).
+
+    Attributes:
+        dt: control period [s]: one call of :meth:`Plant.step` advances this much.
+        substeps: physics steps per control period, the torque held constant over them.
+        integrator: ``"semi_implicit_euler"`` (default: velocity first, then position with
+            the new velocity) or ``"rk4"``.
+        gravity: gravity in the base frame [m/s^2]; None keeps the robot's.
+        noise: actuator torque noise, or None.
+        load_changes: link-mass changes applied at their times.
+    """
+
+    dt: float = 1e-3
+    substeps: int = 1
+    integrator: Integrator = "semi_implicit_euler"
+    gravity: tuple[float, float, float] | None = None
+    noise: TorqueNoise | None = None
+    load_changes: tuple[LoadChange, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.dt) and self.dt > 0.0):
+            raise ConfigError(f"dt must be > 0 [s], got {self.dt}")
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ConfigError(f"substeps must be a whole number >= 1, got {self.substeps}")
+        if self.integrator not in INTEGRATORS:
+            raise ConfigError(
+                f"unknown integrator {self.integrator!r}; valid integrators: "
+                + ", ".join(INTEGRATORS)
+            )
+
+
+class Plant:
+    """The simulated arm: state (q, v), time, and the disturbances acting on it.
+
+    The plant owns a private copy of the robot, so load changes never leak into the
+    caller's robot or into other runs.
+
+    Attributes:
+        robot: the plant's own robot (its masses change with load changes).
+        config: the simulation settings.
+        q: joint positions [rad].
+        v: joint velocities [rad/s].
+        steps: control periods simulated so far.
+        last_disturbance: noise torque added to the actuators in the last period [N m].
+        last_acceleration: joint accelerations at the start of the last period [rad/s^2].
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        config: PlantConfig | None = None,
+        q0: Sequence[float] | np.ndarray | None = None,
+        v0: Sequence[float] | np.ndarray | None = None,
+    ) -> None:
+        self.config = config or PlantConfig()
+        self.robot = robot.copy()
+        if self.config.gravity is not None:
+            self.robot.gravity = self.config.gravity
+        for change in self.config.load_changes:
+            self.robot.link_mass(change.link)  # fail now, not mid-run, on an unknown link
+        self.model = self.robot.model
+        self.data = self.model.createData()
+        self.q = self._vector(q0, "q0", self.robot.neutral())
+        self.v = self._vector(v0, "v0", np.zeros(self.model.nv))
+        self.steps = 0
+        self._pending = sorted(self.config.load_changes, key=lambda change: change.time)
+        self._noise_rng = self.config.noise.generator() if self.config.noise else None
+        self.last_disturbance = np.zeros(self.model.nv)
+        self.last_acceleration = np.zeros(self.model.nv)
+
+    @property
+    def t(self) -> float:
+        """Current time [s]."""
+        return self.steps * self.config.dt
+
+    def step(self, tau: np.ndarray) -> None:
+        """Advance one control period with the torque ``tau`` [N m] held constant."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.model.nv,):
+            raise ConfigError(f"tau must have shape ({self.model.nv},), got {tau.shape}")
+        while self._pending and self._pending[0].time <= self.t + 1e-9 * self.config.dt:
+            change = self._pending.pop(0)
+            self.robot.set_link_mass(change.link, change.mass)
+        if self.config.noise is not None and self._noise_rng is not None:
+            self.last_disturbance = self.config.noise.sample(self._noise_rng, self.model.nv)
+            tau = tau + self.last_disturbance
+        h = self.config.dt / self.config.substeps
+        for i in range(self.config.substeps):
+            if self.config.integrator == "rk4":
+                a = self._rk4(tau, h)
+            else:
+                a = pin.aba(self.model, self.data, self.q, self.v, tau).copy()
+                self.v = self.v + h * a
+                self.q = pin.integrate(self.model, self.q, h * self.v)
+            if i == 0:
+                self.last_acceleration = a
+        self.steps += 1
+
+    def _rk4(self, tau: np.ndarray, h: float) -> np.ndarray:
+        """One classical Runge-Kutta step; returns the acceleration at its start."""
+        model, data = self.model, self.data
+
+        def accel(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return pin.aba(model, data, q, v, tau).copy()
+
+        q, v = self.q, self.v
+        a1 = accel(q, v)
+        v2 = v + 0.5 * h * a1
+        q2 = pin.integrate(model, q, 0.5 * h * v)
+        a2 = accel(q2, v2)
+        v3 = v + 0.5 * h * a2
+        q3 = pin.integrate(model, q, 0.5 * h * v2)
+        a3 = accel(q3, v3)
+        v4 = v + h * a3
+        q4 = pin.integrate(model, q, h * v3)
+        a4 = accel(q4, v4)
+        self.q = pin.integrate(model, q, h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4))
+        self.v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return a1
+
+    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """RNEA torque J(q) a + H(q, v) + G(q) of the model in force now [N m]."""
+        return pin.rnea(self.model, self.data, q, v, a).copy()
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """G(q) of the model in force now [N m]."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    def _vector(self, value: Sequence[float] | np.ndarray | None, name: str,
+                default: np.ndarray) -> np.ndarray:
+        if value is None:
+            return default.copy()
+        array = np.asarray(value, dtype=float)
+        if array.shape != default.shape or not np.all(np.isfinite(array)):
+            raise ConfigError(
+                f"{name} must be {default.size} finite numbers for joints "
+                f"{self.robot.joint_names}, got {value!r}"
+            )
+        return array.copy()

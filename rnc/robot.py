@@ -1,0 +1,259 @@
+"""Robot: one Pinocchio model of a fixed-base serial arm, loaded and validated from a URDF."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import yourdfpy
+
+from .exceptions import ConfigError, InvalidUrdfError, UnknownNameError, UrdfNotFoundError
+
+#: Folder of the URDFs shipped with rnc (the repository's ``robots/``).
+ROBOTS_DIR = Path(__file__).resolve().parents[1] / "robots"
+
+#: The paper's 3-DOF arm (Table 1).
+TABLE1_URDF = ROBOTS_DIR / "table1_arm.urdf"
+
+#: Standard gravity used by Pinocchio and most URDF tools [m/s^2].
+STANDARD_GRAVITY = (0.0, 0.0, -9.81)
+
+
+class Robot:
+    """A fixed-base arm: a Pinocchio model, its visual geometry and per-link inertials.
+
+    Build one with :meth:`from_urdf` (or :meth:`table1` for the paper's arm). Joint-space
+    quantities follow Pinocchio's model order, which for a serial chain is the chain order.
+
+    Attributes:
+        model: the Pinocchio model (ground-truth dynamics).
+        name: the robot's name from the URDF.
+        urdf_path: the file it was loaded from.
+        package_dirs: folders searched for ``package://`` mesh paths.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        link_inertias: dict[str, pin.Inertia],
+        *,
+        name: str,
+        urdf_path: Path,
+        package_dirs: Sequence[Path] = (),
+    ) -> None:
+        self.model = model
+        self.name = name
+        self.urdf_path = urdf_path
+        self.package_dirs = tuple(package_dirs)
+        self._link_inertias = dict(link_inertias)
+        self._visual_model: pin.GeometryModel | None = None
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path,
+        *,
+        package_dirs: Sequence[str | Path] = (),
+        gravity: Sequence[float] = STANDARD_GRAVITY,
+    ) -> Robot:
+        """Load a fixed-base arm from a URDF file.
+
+        Args:
+            path: the URDF file.
+            package_dirs: folders searched for ``package://`` mesh paths.
+            gravity: gravity in the base frame [m/s^2].
+
+        Returns:
+            The robot.
+
+        Raises:
+            UrdfNotFoundError: the file does not exist.
+            InvalidUrdfError: the file is not XML, not a ``<robot>``, is refused by
+                Pinocchio, or has no actuated joint.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise UrdfNotFoundError(f"URDF file not found: {path}")
+        try:
+            root = ET.parse(path).getroot()
+        except ET.ParseError as error:
+            raise InvalidUrdfError(f"{path}: not well-formed XML ({error})") from error
+        if root.tag != "robot":
+            raise InvalidUrdfError(
+                f"{path}: not a URDF: the root element is <{root.tag}>, expected <robot>"
+            )
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as error:
+            raise InvalidUrdfError(f"{path}: Pinocchio refused the URDF ({error})") from error
+        if model.nv == 0:
+            raise InvalidUrdfError(
+                f"{path}: no actuated joint (all joints are fixed); rnc needs at least one "
+                "revolute or prismatic joint"
+            )
+        if model.nq != model.nv:
+            names = [
+                model.names[j] for j in range(1, model.njoints) if model.nqs[j] != model.nvs[j]
+            ]
+            raise InvalidUrdfError(
+                f"{path}: joints {names} have nq != nv (continuous joints); only revolute and "
+                "prismatic joints are supported"
+            )
+        robot = cls(
+            model,
+            _link_inertias(path),
+            name=root.get("name", path.stem),
+            urdf_path=path,
+            package_dirs=[Path(p) for p in package_dirs],
+        )
+        robot.gravity = np.asarray(gravity, dtype=float)
+        return robot
+
+    @classmethod
+    def table1(cls) -> Robot:
+        """The paper's 3-DOF arm (Table 1), with the paper's gravity 9.8062 m/s^2 (eq. 26)."""
+        return cls.from_urdf(TABLE1_URDF, gravity=(0.0, 0.0, -9.8062))
+
+    def copy(self) -> Robot:
+        """An independent copy: mass changes on it leave this robot untouched."""
+        robot = Robot(
+            self.model.copy(),
+            {name: inertia.copy() for name, inertia in self._link_inertias.items()},
+            name=self.name,
+            urdf_path=self.urdf_path,
+            package_dirs=self.package_dirs,
+        )
+        robot._visual_model = self._visual_model
+        return robot
+
+    @property
+    def nq(self) -> int:
+        """Dimension of the configuration vector."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Number of degrees of freedom (dimension of the velocity vector)."""
+        return int(self.model.nv)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the actuated joints, in model order."""
+        return [self.model.names[j] for j in range(1, self.model.njoints)]
+
+    @property
+    def link_names(self) -> list[str]:
+        """Names of the URDF links."""
+        return [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
+
+    @property
+    def lower_limits(self) -> np.ndarray:
+        """Lower joint position limits [rad or m]."""
+        return self.model.lowerPositionLimit.copy()
+
+    @property
+    def upper_limits(self) -> np.ndarray:
+        """Upper joint position limits [rad or m]."""
+        return self.model.upperPositionLimit.copy()
+
+    @property
+    def velocity_limits(self) -> np.ndarray:
+        """Joint velocity limits [rad/s or m/s]."""
+        return self.model.velocityLimit.copy()
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """Joint effort limits [N m or N]."""
+        return self.model.effortLimit.copy()
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """Gravity in the base frame [m/s^2]."""
+        return self.model.gravity.linear.copy()
+
+    @gravity.setter
+    def gravity(self, value: Sequence[float] | np.ndarray) -> None:
+        value = np.asarray(value, dtype=float)
+        if value.shape != (3,) or not np.all(np.isfinite(value)):
+            raise ConfigError(f"gravity must be 3 finite numbers [m/s^2], got {value!r}")
+        self.model.gravity.linear = value
+
+    def neutral(self) -> np.ndarray:
+        """The neutral configuration (zero for revolute and prismatic joints)."""
+        return pin.neutral(self.model)
+
+    def link_mass(self, link: str) -> float:
+        """Mass of one link [kg], as in force now."""
+        return float(self._link_inertia(link).mass)
+
+    def set_link_mass(self, link: str, mass: float) -> None:
+        """Change one link's mass, keeping its centre of mass and scaling its rotational inertia.
+
+        This models a payload change such as the paper's load step (link 3: 1 -> 3 kg).
+
+        Args:
+            link: the link's name.
+            mass: the new mass [kg], > 0.
+
+        Raises:
+            UnknownNameError: no link has that name.
+            ConfigError: the mass is not positive and finite, or the link is massless
+                (its inertia cannot be scaled).
+        """
+        old = self._link_inertia(link)
+        if not (np.isfinite(mass) and mass > 0.0):
+            raise ConfigError(f"mass of link {link!r} must be positive and finite, got {mass}")
+        if old.mass <= 0.0:
+            raise ConfigError(f"link {link!r} is massless: its inertia cannot be scaled")
+        new = pin.Inertia(mass, old.lever, old.inertia * (mass / old.mass))
+        frame = self.model.frames[self.model.getFrameId(link, pin.FrameType.BODY)]
+        joint = frame.parentJoint
+        # A joint's inertia sums every link rigidly attached to it: swap only this link's part.
+        self.model.inertias[joint] = (
+            self.model.inertias[joint] - frame.placement.act(old) + frame.placement.act(new)
+        )
+        self._link_inertias[link] = new
+
+    @property
+    def visual_model(self) -> pin.GeometryModel:
+        """The URDF's visual geometry (loaded on first use)."""
+        if self._visual_model is None:
+            self._visual_model = pin.buildGeomFromUrdf(
+                self.model,
+                str(self.urdf_path),
+                pin.GeometryType.VISUAL,
+                package_dirs=[str(p) for p in self.package_dirs] or None,
+            )
+        return self._visual_model
+
+    def _link_inertia(self, link: str) -> pin.Inertia:
+        if link not in self._link_inertias:
+            raise UnknownNameError("link", link, self._link_inertias)
+        return self._link_inertias[link]
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nv={self.nv}, joints={self.joint_names})"
+
+
+def _link_inertias(path: Path) -> dict[str, pin.Inertia]:
+    """Each link's own inertia in its link frame, as the URDF states it."""
+    urdf: Any = yourdfpy.URDF.load(
+        str(path), build_scene_graph=False, load_meshes=False, build_collision_scene_graph=False
+    )
+    inertias = {}
+    for name, link in urdf.link_map.items():
+        inertial = link.inertial
+        if inertial is None or inertial.mass is None:
+            inertias[name] = pin.Inertia.Zero()
+            continue
+        origin = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin)
+        rotation = origin[:3, :3]
+        rotational = np.zeros((3, 3)) if inertial.inertia is None else inertial.inertia
+        inertias[name] = pin.Inertia(
+            float(inertial.mass), origin[:3, 3].copy(), rotation @ rotational @ rotation.T
+        )
+    return inertias

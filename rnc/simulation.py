@@ -1,0 +1,136 @@
+"""The closed loop: measure, call the controller, step the plant, log."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controllers.controller import Controller
+from .exceptions import ConfigError, RncError
+from .plant import Plant
+from .references import Reference
+from .rollout import Rollout
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """How long a run lasts and when it counts as diverged.
+
+    The paper gives neither its simulation length nor its control period: t_f = 10 s and
+    dt = 1 ms (the plant's) are this project's defaults.
+
+    Attributes:
+        duration: simulated time t_f [s]; the controller is called at t = 0, dt, ..., t_f.
+        max_position: |q| beyond this stops the run as diverged [rad].
+        max_velocity: |v| beyond this stops the run as diverged [rad/s].
+        max_torque: |U| beyond this stops the run as diverged [N m].
+        progress: show a progress bar on standard error.
+        label: text in front of the progress bar.
+    """
+
+    duration: float = 10.0
+    max_position: float = 100.0
+    max_velocity: float = 1e3
+    max_torque: float = 1e6
+    progress: bool = False
+    label: str = "simulating"
+
+    def __post_init__(self) -> None:
+        for name in ("duration", "max_position", "max_velocity", "max_torque"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0.0):
+                raise ConfigError(f"{name} must be > 0, got {value}")
+
+
+def simulate(
+    plant: Plant,
+    controller: Controller,
+    reference: Reference,
+    config: SimulationConfig | None = None,
+) -> Rollout:
+    """Run ``controller`` against ``plant`` from the plant's current state.
+
+    The controller receives only the time, the measured state and the reference. A run
+    whose state or torque turns non-finite or leaves the bounds of ``config`` stops there:
+    the rollout keeps every step logged so far and says when and why.
+
+    Returns:
+        The rollout, one row per control step.
+    """
+    config = config or SimulationConfig()
+    dt = plant.config.dt
+    steps = int(round(config.duration / dt)) + 1
+    d = plant.model.nv
+    if controller.dof != d:
+        raise ConfigError(f"controller has {controller.dof} joints, the plant has {d}")
+    log = {name: np.full((steps, d), np.nan) for name in
+           ("q", "v", "a", "u", "u_nc", "disturbance", "q_ref", "v_ref", "a_ref", "u_rob",
+            "tau_ref")}
+    t_log = np.full(steps, np.nan)
+    lyapunov = np.full(steps, np.nan)
+    names = plant.robot.joint_names
+    reason: str | None = None
+    bar = _progress_bar(steps, config)
+    k = 0
+    try:
+        for k in range(steps):
+            t = plant.t
+            q, v = plant.q.copy(), plant.v.copy()
+            q_ref, v_ref, a_ref = reference(t)
+            try:
+                u = np.asarray(controller.step(t, q, v, q_ref, v_ref, a_ref), dtype=float)
+            except (RncError, ArithmeticError, np.linalg.LinAlgError) as error:
+                reason = f"controller failed at t = {t:.4f} s: {error}"
+                break
+            reason = _check(u, config.max_torque, "torque U", names, t)
+            if reason:
+                break
+            plant.step(u)
+            a = plant.last_acceleration
+            t_log[k] = t
+            for name, value in (("q", q), ("v", v), ("a", a), ("u", u),
+                                ("u_nc", controller.feedforward),
+                                ("disturbance", plant.last_disturbance),
+                                ("q_ref", q_ref), ("v_ref", v_ref), ("a_ref", a_ref)):
+                log[name][k] = value
+            log["u_rob"][k] = plant.inverse_dynamics(q, v, a) - plant.last_disturbance
+            log["tau_ref"][k] = plant.inverse_dynamics(q_ref, v_ref, a_ref)
+            lyapunov[k] = controller.lyapunov
+            reason = (_check(plant.q, config.max_position, "position q", names, plant.t)
+                      or _check(plant.v, config.max_velocity, "velocity v", names, plant.t))
+            if reason:
+                k += 1
+                break
+            if bar is not None and k % 100 == 0:
+                bar.update(min(100, steps - bar.n))
+        else:
+            k = steps
+    finally:
+        if bar is not None:
+            bar.close()
+    return Rollout(
+        t=t_log[:k], lyapunov=lyapunov[:k],
+        **{name: values[:k] for name, values in log.items()},
+        joint_names=tuple(names), dt=dt, diverged=reason is not None, stop_reason=reason,
+    )
+
+
+def _check(values: np.ndarray, bound: float, what: str, names: list[str],
+           t: float) -> str | None:
+    """Why ``values`` ends the run (non-finite or past ``bound``), or None."""
+    bad = ~np.isfinite(values) | (np.abs(values) > bound)
+    if not bad.any():
+        return None
+    j = int(np.flatnonzero(bad)[0])
+    cause = "non-finite" if not np.isfinite(values[j]) else f"|{values[j]:.3g}| > {bound:g}"
+    return f"{what} of {names[j]} {cause} at t = {t:.4f} s"
+
+
+def _progress_bar(total: int, config: SimulationConfig):  # type: ignore[no-untyped-def]
+    if not config.progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=config.label, unit="step", unit_scale=True, leave=False,
+                mininterval=0.5)
