@@ -1,0 +1,196 @@
+"""Command line: ``rnc paper`` reproduces the paper's section V."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import traceback
+from collections.abc import Sequence
+from dataclasses import asdict, fields
+from pathlib import Path
+from typing import Any
+
+from .exceptions import RncError
+
+EXIT_USER_ERROR = 2
+EXIT_INTERNAL_ERROR = 1
+
+
+def _floats(text: str) -> float | tuple[float, ...]:
+    """A number, or comma-separated numbers (one per joint)."""
+    try:
+        values = tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or comma-separated numbers, "
+                                         f"got {text!r}") from None
+    return values[0] if len(values) == 1 else values
+
+
+def _add_neural_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group(
+        "neural controller", "constants of the control law (defaults: NeuralConfig)")
+    group.add_argument("--lambda1", type=_floats, help="velocity gain Lambda1 [N m s/rad], "
+                       "one value or one per joint (paper: 15)")
+    group.add_argument("--lambda2", type=_floats, help="position gain Lambda2 [N m/rad] "
+                       "(paper: 50)")
+    group.add_argument("--psi", type=float, help="learning-law gain psi [1/s] (paper: 2)")
+    group.add_argument("--phi-gain", type=_floats, help="weight Gamma of phi in the law "
+                       "(paper: 1)")
+    group.add_argument("--hidden", type=int, help="hidden neurons m (paper: 1)")
+    group.add_argument("--weight-scale", type=float, help="std of the initial weights")
+    group.add_argument("--damping", type=float, help="pseudo-inverse damping (0: eq. 19)")
+    group.add_argument("--u-dot-time-constant", type=float,
+                       help="low-pass time constant of the U_dot estimate [s] (0: literal "
+                            "backward difference)")
+    group.add_argument("--x-dot-time-constant", type=float,
+                       help="low-pass time constant of the X_dot estimate [s]")
+    group.add_argument("--u-dot-weight", type=float, help="factor beta on U_dot (paper: 1)")
+    group.add_argument("--literal", action="store_true",
+                       help="the paper's law discretised literally: backward differences and "
+                            "no damping (diverges at 1 kHz; see README)")
+
+
+def _neural_config(args: argparse.Namespace) -> Any:
+    from .controllers.neural import NeuralConfig
+
+    overrides = {
+        f.name: getattr(args, f.name) for f in fields(NeuralConfig)
+        if getattr(args, f.name, None) is not None
+    }
+    return NeuralConfig.literal(**overrides) if args.literal else NeuralConfig(**overrides)
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    """The parser of the ``rnc`` command."""
+    parser = argparse.ArgumentParser(
+        prog="rnc", description="Robust neural control for robot arms.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    paper = commands.add_parser(
+        "paper", help="reproduce the paper's three simulation cases (section V)",
+        description="Run the neural controller on the Table 1 arm through the paper's three "
+                    "cases and compare with the paper's reported figures.")
+    paper.add_argument("--out", type=Path, default=Path("paper_out"),
+                       help="output folder (default: %(default)s)")
+    paper.add_argument("--scenarios", nargs="+", metavar="NAME",
+                       help="cases to run (default: all three)")
+    paper.add_argument("--seed", type=int, default=0, help="run seed (default: %(default)s)")
+    paper.add_argument("--duration", type=float, default=10.0,
+                       help="simulated time t_f [s] (default: %(default)s)")
+    paper.add_argument("--dt", type=float, default=1e-3,
+                       help="control period [s] (default: %(default)s)")
+    paper.add_argument("--substeps", type=int, default=1,
+                       help="physics sub-steps per control period (default: %(default)s)")
+    paper.add_argument("--integrator", choices=["semi_implicit_euler", "rk4"],
+                       default="semi_implicit_euler", help="plant integrator")
+    paper.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    paper.add_argument("--quiet", action="store_true", help="no progress bars")
+    _add_neural_options(paper)
+    paper.set_defaults(handler=run_paper)
+    return parser
+
+
+def run_paper(args: argparse.Namespace) -> int:
+    """``rnc paper``: the three cases, a comparison table, summary.json, .npz and figures."""
+    import numpy as np
+
+    from ._io import write_figure, write_json
+    from .robot import Robot
+    from .scenarios import PAPER_Q0, PAPER_QREF, SCENARIOS, get_scenario, run_scenario
+
+    names = args.scenarios or list(SCENARIOS)
+    scenarios = [get_scenario(name) for name in names]
+    neural = _neural_config(args)
+    robot = Robot.table1()
+    out: Path = args.out
+    results: dict[str, Any] = {}
+    config = {
+        "robot": str(robot.urdf_path.name), "seed": args.seed, "duration_s": args.duration,
+        "dt_s": args.dt, "substeps": args.substeps, "integrator": args.integrator,
+        "q0_rad": list(PAPER_Q0), "q_ref_rad": list(PAPER_QREF),
+        "neural": _jsonable(asdict(neural)),
+    }
+    for scenario in scenarios:
+        start = time.perf_counter()
+        rollout, plant = run_scenario(
+            scenario, robot=robot, neural=neural, duration=args.duration, dt=args.dt,
+            seed=args.seed, substeps=args.substeps, integrator=args.integrator,
+            progress=not args.quiet)
+        summary = rollout.summary()
+        summary["gravity_torque_at_reference"] = plant.gravity_torque(
+            np.asarray(PAPER_QREF)).tolist()
+        summary["wall_time_s"] = time.perf_counter() - start
+        summary["paper"] = {"E_U": scenario.paper_e_u,
+                            "final_U": list(scenario.paper_final_u)}
+        results[scenario.name] = summary
+        rollout.save(out / f"{scenario.name}.npz")
+        if not args.no_figures:
+            from .plots import plot_rollout
+
+            write_figure(out / f"{scenario.name}.png",
+                         plot_rollout(rollout, f"{scenario.name}: {scenario.description}"))
+    write_json(out / "summary.json", {"scenarios": results, "config": config})
+    print(_paper_table(results))
+    print(f"\nwrote {out}/summary.json, {len(results)} .npz"
+          + ("" if args.no_figures else " and .png") + " files")
+    return 0
+
+
+def _paper_table(results: dict[str, Any]) -> str:
+    def vec(values: Sequence[float], fmt: str = "{:+.4f}") -> str:
+        return "(" + ", ".join(fmt.format(v) for v in values) + ")"
+
+    lines = []
+    for name, s in results.items():
+        status = "DIVERGED: " + s["stop_reason"] if s["diverged"] else "converged"
+        settling = s["settling_time_s"]
+        lines += [
+            f"{name} ({status}, {s['wall_time_s']:.1f} s)",
+            f"  E_U            paper {s['paper']['E_U']:.4e}   rnc {s['E_U']:.4e}",
+            f"  final U [N m]  paper {vec(s['paper']['final_U'])}   rnc {vec(s['final_U'])}",
+            f"  G(theta_ref)   {vec(s['gravity_torque_at_reference'])} [N m]  "
+            f"mean U, last 1 s {vec(s['mean_U_last_second'])}",
+            f"  final |error|  {vec(s['final_error_rad'], '{:.2e}')} [rad]  "
+            f"settling (2 %) {'never' if settling is None else f'{settling:.3f} s'}",
+        ]
+    return "\n".join(lines)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (tuple, list)):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``rnc`` command; returns the exit status.
+
+    User errors (bad options, files, names) exit with 2 and one ``error:`` line; internal
+    failures exit with 1 and a short report. ``--debug`` shows the traceback.
+    """
+    parser = get_argument_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except RncError as error:
+        if args.debug:
+            traceback.print_exc()
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # the CLI boundary: report instead of a bare traceback
+        if args.debug:
+            traceback.print_exc()
+        print(f"internal error: {type(error).__name__}: {error} (rerun with --debug for the "
+              "traceback)", file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
+
+
+if __name__ == "__main__":
+    sys.exit(main())

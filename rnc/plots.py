@@ -1,0 +1,49 @@
+"""Figures of a rollout (matplotlib, imported only when a figure is drawn)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .rollout import Rollout
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+
+def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
+    """The analogue of the paper's Figs. 5-7, plus V(t).
+
+    Panels: joint angles with the reference; torques U (solid), U_NC (dashed) and the
+    model's torque along the reference RNEA(q_ref, v_ref, a_ref) (dotted); the Lyapunov
+    value V of eq. 9 on a log scale.
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9.0, 9.0), layout="constrained")
+    ax_q, ax_u, ax_v = fig.subplots(3, 1, sharex=True)
+    colors = [f"C{i}" for i in range(len(rollout.joint_names))]
+    t = rollout.t
+    for j, (name, color) in enumerate(zip(rollout.joint_names, colors, strict=True)):
+        ax_q.plot(t, rollout.q[:, j], color=color, label=f"{name}")
+        ax_q.plot(t, rollout.q_ref[:, j], color=color, linestyle=":", linewidth=1.0)
+        ax_u.plot(t, rollout.u[:, j], color=color, linewidth=0.8, label=f"U {name}")
+        ax_u.plot(t, rollout.u_nc[:, j], color=color, linestyle="--", linewidth=1.2,
+                  label=f"U_NC {name}")
+        ax_u.plot(t, rollout.tau_ref[:, j], color=color, linestyle=":", linewidth=1.5,
+                  label=f"RNEA(ref) {name}")
+    ax_q.set_ylabel("joint angle [rad]")
+    ax_q.legend(loc="upper right", fontsize="small", title="dotted: reference",
+                title_fontsize="small")
+    ax_u.set_ylabel("torque [N m]")
+    ax_u.legend(loc="upper right", fontsize="x-small", ncol=3)
+    lyapunov = np.where(rollout.lyapunov > 0, rollout.lyapunov, np.nan)
+    ax_v.semilogy(t, lyapunov, color="k", linewidth=0.8)
+    ax_v.set_ylabel("Lyapunov V (eq. 9)")
+    ax_v.set_xlabel("time [s]")
+    for ax in (ax_q, ax_u, ax_v):
+        ax.grid(True, alpha=0.3)
+    status = "diverged: " + (rollout.stop_reason or "") if rollout.diverged else ""
+    fig.suptitle(" ".join(part for part in (title, status) if part))
+    return fig
