@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
 
-def write_atomic(path: str | Path, write: Callable[[io.BufferedWriter], None]) -> Path:
+def write_atomic(path: str | Path, write: Callable[[IO[bytes]], object]) -> Path:
     """Write a file through a temporary file in the same folder, then rename it into place.
 
     A reader never sees a half-written file, and an interrupted write leaves the previous
@@ -40,7 +39,7 @@ def write_json(path: str | Path, data: Any) -> Path:
     return write_atomic(path, lambda handle: handle.write(text.encode()))
 
 
-def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
+def write_npz(path: str | Path, arrays: dict[str, Any]) -> Path:
     """Write arrays to a compressed ``.npz``, atomically."""
     return write_atomic(path, lambda handle: np.savez_compressed(handle, **arrays))
 

@@ -50,7 +50,7 @@ class Scenario:
     def plant_config(self, *, duration: float, dt: float, seed: int, substeps: int = 1,
                      integrator: Integrator = "semi_implicit_euler") -> PlantConfig:
         """The plant of this case for a run of ``duration`` [s] at period ``dt`` [s]."""
-        changes = ()
+        changes: tuple[LoadChange, ...] = ()
         if self.load_link is not None:
             changes = (LoadChange(self.load_link, self.load_mass,
                                   self.load_time_fraction * duration),)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -60,7 +61,7 @@ def simulate(
     """
     config = config or SimulationConfig()
     dt = plant.config.dt
-    steps = int(round(config.duration / dt)) + 1
+    steps = round(config.duration / dt) + 1
     d = plant.model.nv
     if controller.dof != d:
         raise ConfigError(f"controller has {controller.dof} joints, the plant has {d}")
@@ -127,7 +128,7 @@ def _check(values: np.ndarray, bound: float, what: str, names: list[str],
     return f"{what} of {names[j]} {cause} at t = {t:.4f} s"
 
 
-def _progress_bar(total: int, config: SimulationConfig):  # type: ignore[no-untyped-def]
+def _progress_bar(total: int, config: SimulationConfig) -> Any:
     if not config.progress:
         return None
     from tqdm import tqdm

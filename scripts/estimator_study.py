@@ -28,13 +28,14 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--dt", type=float, default=1e-3)
-    parser.add_argument("--taus", type=float, nargs="+", default=[0.0, 0.005, 0.01, 0.02, 0.05, 0.1])
+    parser.add_argument("--taus", type=float, nargs="+",
+                        default=[0.0, 0.005, 0.01, 0.02, 0.05, 0.1])
     parser.add_argument("--dampings", type=float, nargs="+", default=[0.0, 1e-3])
     parser.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
     parser.add_argument("--json", action="store_true", help="one JSON object per line")
     args = parser.parse_args()
     for name, tau, damping in itertools.product(args.scenarios, args.taus, args.dampings):
-        errors, stops = [], []
+        errors, stops, settling = [], [], []
         converged = 0
         for seed in range(args.seeds):
             config = NeuralConfig(u_dot_time_constant=tau, damping=damping)
@@ -44,18 +45,23 @@ def main() -> None:
             ok = not rollout.diverged and error < BOUND[name]
             converged += ok
             errors.append(error if not rollout.diverged else float("inf"))
+            settled = rollout.settling_time()
+            settling.append(float("inf") if settled is None or rollout.diverged else settled)
             if rollout.diverged:
                 stops.append(round(rollout.duration, 3))
         row = {"scenario": name, "u_dot_time_constant": tau, "damping": damping,
                "dt": args.dt, "converged": converged, "seeds": args.seeds,
                "median_final_error_rad": float(np.median(errors)),
+               "max_final_error_rad": float(np.max(errors)),
+               "median_settling_time_s": float(np.median(settling)),
                "divergence_times_s": stops}
         if args.json:
             print(json.dumps(row), flush=True)
         else:
             print(f"{name:12s} tau={tau:<6g} damping={damping:<6g} converged {converged}/"
-                  f"{args.seeds}  median final error {row['median_final_error_rad']:.2e} rad"
-                  f"  diverged at {stops}", flush=True)
+                  f"{args.seeds}  final error median {row['median_final_error_rad']:.2e}, max "
+                  f"{row['max_final_error_rad']:.2e} rad  settling median "
+                  f"{row['median_settling_time_s']:.2f} s  diverged at {stops}", flush=True)
 
 
 if __name__ == "__main__":

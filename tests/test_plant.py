@@ -23,7 +23,7 @@ def run_free(table1, integrator, dt, duration=1.0):
     plant = Plant(table1, PlantConfig(dt=dt, integrator=integrator), q0=Q0)
     e0 = energy(plant)
     drift = 0.0
-    for _ in range(int(round(duration / dt))):
+    for _ in range(round(duration / dt)):
         plant.step(np.zeros(3))
         drift = max(drift, abs(energy(plant) - e0))
     return plant, drift

@@ -184,10 +184,21 @@ class NeuralController(Controller):
 
     @property
     def lyapunov(self) -> float:
-        """V of eq. 9 at the last step: (U - U_NC)^T Gamma^-1 (U - U_NC)/2 + phi^T Lambda1 phi/2."""
+        """V of eq. 9 at the last step.
+
+        V = (U - U_NC)^T Gamma^-1 (U - U_NC) / 2 + phi^T Lambda1 phi / 2 (Gamma = I: eq. 9).
+        """
         return self._lyapunov
 
-    def step(self, t, q, v, q_ref, v_ref, a_ref=None):  # type: ignore[no-untyped-def]
+    def step(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_ref: np.ndarray,
+        v_ref: np.ndarray,
+        a_ref: np.ndarray | None = None,
+    ) -> np.ndarray:
         """See :meth:`Controller.step`; ``a_ref`` is not used."""
         c = self.config
         q = np.asarray(q, dtype=float)
@@ -214,7 +225,10 @@ class NeuralController(Controller):
 
     def _learning_law(self, x: np.ndarray, u: np.ndarray, u_nc: np.ndarray,
                       phi: np.ndarray) -> np.ndarray:
-        """W_dot of eq. 18: pinv(dU_NC/dW) (U_dot + psi (U - U_NC) - dU_NC/dX X_dot - Gamma phi)."""
+        """W_dot of eq. 18.
+
+        W_dot = pinv(dU_NC/dW) (beta U_dot + psi (U - U_NC) - dU_NC/dX X_dot - Gamma phi).
+        """
         c = self.config
         jac_w, jac_x = network_jacobians(self.w1, self.w2, x)
         rhs = (c.u_dot_weight * self._u_dot + c.psi * (u - u_nc) - jac_x @ self._x_dot

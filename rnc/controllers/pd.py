@@ -23,6 +23,14 @@ class PDController(Controller):
         self.kp = gain_matrix(kp, dof, "kp")
         self.kd = gain_matrix(kd, dof, "kd")
 
-    def step(self, t, q, v, q_ref, v_ref, a_ref=None):  # type: ignore[no-untyped-def]
+    def step(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_ref: np.ndarray,
+        v_ref: np.ndarray,
+        a_ref: np.ndarray | None = None,
+    ) -> np.ndarray:
         """See :meth:`Controller.step`."""
         return -self.kp @ (np.asarray(q) - q_ref) - self.kd @ (np.asarray(v) - v_ref)

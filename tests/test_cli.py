@@ -1,0 +1,57 @@
+"""The rnc command through main([...])."""
+
+import json
+
+import numpy as np
+import pytest
+
+from rnc.__main__ import main
+from rnc.rollout import Rollout
+
+FIELDS = ("diverged", "final_error_rad", "rms_error_last_second_rad", "settling_time_s", "E_U",
+          "final_U", "mean_U_last_second", "final_U_NC", "gravity_torque_at_reference")
+
+
+def test_paper_writes_summary_npz_and_figures(tmp_path, capsys):
+    out = tmp_path / "paper"
+    assert main(["paper", "--out", str(out), "--duration", "1.5", "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["scenarios"]) == {"small_noise", "load_change", "hard_noise"}
+    for name, scenario in summary["scenarios"].items():
+        for field in FIELDS:
+            assert field in scenario, (name, field)
+        assert len(scenario["final_error_rad"]) == 3
+        assert isinstance(scenario["diverged"], bool)
+        rollout = Rollout.load(out / f"{name}.npz")
+        assert rollout.joint_names == ("joint1", "joint2", "joint3")
+        np.testing.assert_allclose(rollout.u[-1], scenario["final_U"])
+        assert (out / f"{name}.png").read_bytes().startswith(b"\x89PNG")
+    assert summary["config"]["duration_s"] == 1.5
+    assert summary["config"]["neural"]["u_dot_time_constant"] > 0
+    table = capsys.readouterr().out
+    assert "E_U" in table and "paper" in table and "small_noise" in table
+
+
+def test_paper_options_reach_the_controller(tmp_path):
+    out = tmp_path / "p"
+    assert main(["paper", "--out", str(out), "--duration", "0.2", "--quiet", "--no-figures",
+                 "--scenarios", "small_noise", "--lambda2", "40,50,60", "--hidden", "2",
+                 "--literal"]) == 0
+    config = json.loads((out / "summary.json").read_text())["config"]["neural"]
+    assert config["lambda2"] == [40.0, 50.0, 60.0]
+    assert config["hidden"] == 2
+    assert config["u_dot_time_constant"] == 0.0 and config["damping"] == 0.0
+    assert not (out / "small_noise.png").exists()
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--scenarios", "nope"], "unknown scenario 'nope'; valid scenarios: hard_noise, "
+                              "load_change, small_noise"),
+    (["--dt", "0"], "dt must be > 0"),
+    (["--psi", "-1"], "psi must be > 0"),
+])
+def test_user_errors_exit_2_with_one_line(tmp_path, capsys, argv, message):
+    assert main(["paper", "--out", str(tmp_path), "--quiet", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err
+    assert "Traceback" not in err
