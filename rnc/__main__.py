@@ -154,6 +154,8 @@ def _paper_table(results: dict[str, Any]) -> str:
             f"mean U, last 1 s {vec(s['mean_U_last_second'])}",
             f"  final |error|  {vec(s['final_error_rad'], '{:.2e}')} [rad]  "
             f"settling (2 %) {'never' if settling is None else f'{settling:.3f} s'}",
+            f"  Lyapunov V     {s['lyapunov_initial']:.3g} -> {s['lyapunov_final']:.3g}, rose at "
+            f"{s['lyapunov_increases']} of {s['steps'] - 1} steps",
         ]
     return "\n".join(lines)
 

@@ -58,7 +58,8 @@ def main() -> None:
         if args.json:
             print(json.dumps(row), flush=True)
         else:
-            print(f"{name:12s} tau={tau:<6g} damping={damping:<6g} converged {converged}/"
+            print(f"{name:12s} dt={args.dt:<6g} tau={tau:<6g} damping={damping:<6g} "
+                  f"converged {converged}/"
                   f"{args.seeds}  final error median {row['median_final_error_rad']:.2e}, max "
                   f"{row['max_final_error_rad']:.2e} rad  settling median "
                   f"{row['median_settling_time_s']:.2f} s  diverged at {stops}", flush=True)

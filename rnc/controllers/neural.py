@@ -38,12 +38,14 @@ class NeuralConfig:
         seed: seed of the initial weights.
         damping: lambda in the damped pseudo-inverse J^T (J J^T + lambda I)^-1 [N^2 m^2 per
             unit weight^2]; 0 is eq. 19 exactly. With m = 1, J J^T loses rank whenever the one
-            hidden output crosses 0, and under the paper's hard noise the undamped law failed
-            (measured: see README); 1e-3 is the default.
+            hidden output crosses 0; with a 20 ms U_dot filter the undamped law diverged under
+            the paper's hard noise, and 1e-2 left a 4e-2 rad error (measured: see README).
+            1e-3 is the default.
         u_dot_time_constant: time constant of the first-order low-pass on the backward
             difference that estimates U_dot [s]. 0 is the literal estimate
-            (U_k - U_{k-1}) / dt, which diverges at 1 kHz (measured: see README); 0.02 s is
-            the default.
+            (U_k - U_{k-1}) / dt, which diverges at every period from 1 ms to 50 us
+            (measured: see README); 0.05 s is the default, the best of 0.02, 0.05 and 0.1 s
+            over 12 seeds of the three paper cases.
         x_dot_time_constant: the same for the estimate of X_dot [s]; 0 is the backward
             difference (X_k - X_{k-1}) / dt.
         u_dot_weight: factor beta on the U_dot estimate in the law; 1 is the paper.
@@ -57,7 +59,7 @@ class NeuralConfig:
     weight_scale: float = 0.1
     seed: int = 0
     damping: float = 1e-3
-    u_dot_time_constant: float = 0.02
+    u_dot_time_constant: float = 0.05
     x_dot_time_constant: float = 0.0
     u_dot_weight: float = 1.0
 
