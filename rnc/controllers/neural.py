@@ -180,9 +180,14 @@ class NeuralController(Controller):
         return np.concatenate([self.w1.T.ravel(), self.w2.T.ravel()])
 
     @property
-    def feedforward(self) -> np.ndarray:
-        """U_NC of the last step [N m]."""
+    def u_nc(self) -> np.ndarray:
+        """U_NC of the last step, the network's output (eq. 8) [N m]."""
         return self._u_nc.copy()
+
+    @property
+    def feedforward(self) -> np.ndarray:
+        """U_NC of the last step [N m] (the :class:`Controller` name for it)."""
+        return self.u_nc
 
     @property
     def lyapunov(self) -> float:
