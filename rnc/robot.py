@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -44,11 +44,15 @@ class Robot:
         name: str,
         urdf_path: Path,
         package_dirs: Sequence[Path] = (),
+        locked_joints: Mapping[str, float] | None = None,
+        full_model: pin.Model | None = None,
     ) -> None:
         self.model = model
         self.name = name
         self.urdf_path = urdf_path
         self.package_dirs = tuple(package_dirs)
+        self.locked_joints = dict(locked_joints or {})
+        self._full_model = full_model if full_model is not None else model
         self._link_inertias = dict(link_inertias)
         self._visual_model: pin.GeometryModel | None = None
 
@@ -59,6 +63,7 @@ class Robot:
         *,
         package_dirs: Sequence[str | Path] = (),
         gravity: Sequence[float] = STANDARD_GRAVITY,
+        lock_joints: Mapping[str, float] | Sequence[str] | None = None,
     ) -> Robot:
         """Load a fixed-base arm from a URDF file.
 
@@ -66,6 +71,9 @@ class Robot:
             path: the URDF file.
             package_dirs: folders searched for ``package://`` mesh paths.
             gravity: gravity in the base frame [m/s^2].
+            lock_joints: joints the controller should not drive (fingers, grippers), locked
+                at the given positions [rad or m] (a list of names locks them at 0), leaving
+                a reduced model.
 
         Returns:
             The robot.
@@ -74,6 +82,7 @@ class Robot:
             UrdfNotFoundError: the file does not exist.
             InvalidUrdfError: the file is not XML, not a ``<robot>``, is refused by
                 Pinocchio, or has no actuated joint.
+            UnknownNameError: a joint to lock does not exist.
         """
         path = Path(path)
         if not path.is_file():
@@ -90,18 +99,26 @@ class Robot:
             model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as error:
             raise InvalidUrdfError(f"{path}: Pinocchio refused the URDF ({error})") from error
+        full_model = model
+        locks = _lock_values(lock_joints)
+        if locks:
+            model = _reduced_model(model, locks)
         if model.nv == 0:
             raise InvalidUrdfError(
                 f"{path}: no actuated joint (all joints are fixed); rnc needs at least one "
                 "revolute or prismatic joint"
             )
         if model.nq != model.nv:
-            names = [
-                model.names[j] for j in range(1, model.njoints) if model.nqs[j] != model.nvs[j]
+            kinds = {"JointModelFreeFlyer": "floating", "JointModelPlanar": "planar",
+                     "JointModelSpherical": "spherical"}
+            bad = [
+                f"{model.names[j]} ({kinds.get(model.joints[j].shortname(), 'continuous')})"
+                for j in range(1, model.njoints) if model.nqs[j] != model.nvs[j]
             ]
             raise InvalidUrdfError(
-                f"{path}: joints {names} have nq != nv (continuous joints); only revolute and "
-                "prismatic joints are supported"
+                f"{path}: joints {', '.join(bad)} have more coordinates than velocities; rnc "
+                "drives fixed-base arms with revolute and prismatic joints only (lock these "
+                "joints or replace continuous joints by revolute ones with limits)"
             )
         robot = cls(
             model,
@@ -109,9 +126,26 @@ class Robot:
             name=root.get("name", path.stem),
             urdf_path=path,
             package_dirs=[Path(p) for p in package_dirs],
+            locked_joints=locks,
+            full_model=full_model,
         )
         robot.gravity = np.asarray(gravity, dtype=float)
         return robot
+
+    @classmethod
+    def from_example_robot_data(
+        cls, name: str, *, lock_joints: Mapping[str, float] | Sequence[str] | None = None
+    ) -> Robot:
+        """Load a serial arm shipped by example-robot-data (``rnc robots`` lists them).
+
+        Args:
+            name: the arm's name in rnc's catalog, e.g. ``ur5``, ``panda``.
+            lock_joints: joints to lock; None uses the catalog's default (Panda's fingers).
+        """
+        from .catalog import get_entry
+
+        entry = get_entry(name)
+        return entry.load(lock_joints=lock_joints)
 
     @classmethod
     def table1(cls) -> Robot:
@@ -126,6 +160,8 @@ class Robot:
             name=self.name,
             urdf_path=self.urdf_path,
             package_dirs=self.package_dirs,
+            locked_joints=self.locked_joints,
+            full_model=self._full_model,
         )
         robot._visual_model = self._visual_model
         return robot
@@ -222,12 +258,16 @@ class Robot:
     def visual_model(self) -> pin.GeometryModel:
         """The URDF's visual geometry (loaded on first use)."""
         if self._visual_model is None:
-            self._visual_model = pin.buildGeomFromUrdf(
-                self.model,
+            geometry = pin.buildGeomFromUrdf(
+                self._full_model,
                 str(self.urdf_path),
                 pin.GeometryType.VISUAL,
                 package_dirs=[str(p) for p in self.package_dirs] or None,
             )
+            if self.locked_joints:
+                ids, q_lock = _lock_ids(self._full_model, self.locked_joints)
+                _, geometry = pin.buildReducedModel(self._full_model, geometry, ids, q_lock)
+            self._visual_model = geometry
         return self._visual_model
 
     def _link_inertia(self, link: str) -> pin.Inertia:
@@ -236,7 +276,40 @@ class Robot:
         return self._link_inertias[link]
 
     def __repr__(self) -> str:
-        return f"Robot({self.name!r}, nv={self.nv}, joints={self.joint_names})"
+        locked = f", locked={self.locked_joints}" if self.locked_joints else ""
+        return f"Robot({self.name!r}, nv={self.nv}, joints={self.joint_names}{locked})"
+
+
+def _lock_values(
+    lock_joints: Mapping[str, float] | Sequence[str] | None,
+) -> dict[str, float]:
+    if lock_joints is None:
+        return {}
+    if isinstance(lock_joints, Mapping):
+        return {str(k): float(v) for k, v in lock_joints.items()}
+    return {str(name): 0.0 for name in lock_joints}
+
+
+def _lock_ids(model: pin.Model, locks: Mapping[str, float]) -> tuple[list[int], np.ndarray]:
+    """Joint ids to lock and the full configuration holding them at their values."""
+    names = [model.names[j] for j in range(1, model.njoints)]
+    q = pin.neutral(model)
+    ids = []
+    for name, value in locks.items():
+        if name not in names:
+            raise UnknownNameError("joint", name, names)
+        j = model.getJointId(name)
+        if model.nqs[j] != 1:
+            raise ConfigError(f"joint {name!r} has {model.nqs[j]} coordinates; only "
+                              "one-coordinate joints can be locked at a value")
+        q[model.idx_qs[j]] = value
+        ids.append(j)
+    return ids, q
+
+
+def _reduced_model(model: pin.Model, locks: Mapping[str, float]) -> pin.Model:
+    ids, q = _lock_ids(model, locks)
+    return pin.buildReducedModel(model, ids, q)
 
 
 def _link_inertias(path: Path) -> dict[str, pin.Inertia]:

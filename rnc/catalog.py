@@ -1,0 +1,156 @@
+"""The arms rnc knows by name: its own Table 1 arm and the serial arms of example-robot-data.
+
+example-robot-data 5 and 6 ship only data (URDFs and meshes in the installed package's
+``share`` folder), not the Python loader of version 4; the locator below finds that folder
+through the distribution's list of installed files.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.metadata
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from .exceptions import RncError, UnknownNameError
+
+if TYPE_CHECKING:
+    from .robot import Robot
+
+ERD_DISTRIBUTION = "example-robot-data"
+
+
+class RobotDataNotFoundError(RncError, FileNotFoundError):
+    """example-robot-data's files are not installed."""
+
+
+@functools.lru_cache(maxsize=1)
+def example_robot_data_share() -> Path:
+    """The ``share`` folder holding ``example-robot-data/robots/...``.
+
+    Raises:
+        RobotDataNotFoundError: example-robot-data is not installed, or ships no URDFs.
+    """
+    try:
+        files = importlib.metadata.files(ERD_DISTRIBUTION) or []
+    except importlib.metadata.PackageNotFoundError as error:
+        raise RobotDataNotFoundError(
+            "example-robot-data is not installed: python -m pip install example-robot-data"
+        ) from error
+    marker = "share/example-robot-data/robots/"
+    for entry in files:
+        text = str(entry).replace("\\", "/")
+        if marker in text and text.endswith(".urdf"):
+            path = Path(str(entry.locate())).resolve()
+            # .../share/example-robot-data/robots/<pkg>/<dir>/<file>.urdf
+            depth = text.split(marker, 1)[1].count("/") + 3
+            return path.parents[depth - 1]
+    raise RobotDataNotFoundError(f"{ERD_DISTRIBUTION} is installed but ships no URDF files")
+
+
+@dataclass(frozen=True)
+class RobotEntry:
+    """One arm of the catalog.
+
+    Attributes:
+        name: the name users type.
+        source: ``"rnc"`` (shipped in robots/) or ``"example-robot-data"``.
+        path: the URDF, relative to robots/ or to example-robot-data's ``robots`` folder.
+        description: one line for people.
+        lock_joints: joints locked by default (grippers, fingers), with their values.
+        gravity: gravity [m/s^2], or None for the standard 9.81.
+    """
+
+    name: str
+    source: str
+    path: str
+    description: str
+    lock_joints: Mapping[str, float] = field(default_factory=dict)
+    gravity: tuple[float, float, float] | None = None
+
+    def urdf_path(self) -> Path:
+        """Where the URDF is on this machine."""
+        if self.source == "rnc":
+            from .robot import ROBOTS_DIR
+
+            return ROBOTS_DIR / self.path
+        return example_robot_data_share() / "example-robot-data" / "robots" / self.path
+
+    def load(self, lock_joints: Mapping[str, float] | Sequence[str] | None = None) -> Robot:
+        """Load the arm; ``lock_joints`` None uses the entry's default locks."""
+        from .robot import STANDARD_GRAVITY, Robot
+
+        package_dirs = [] if self.source == "rnc" else [example_robot_data_share()]
+        robot = Robot.from_urdf(
+            self.urdf_path(), package_dirs=package_dirs,
+            gravity=self.gravity or STANDARD_GRAVITY,
+            lock_joints=dict(self.lock_joints) if lock_joints is None else lock_joints,
+        )
+        robot.name = self.name
+        return robot
+
+
+def _erd(name: str, path: str, description: str, **locks: float) -> RobotEntry:
+    return RobotEntry(name, "example-robot-data", path, description, dict(locks))
+
+
+ROBOTS: dict[str, RobotEntry] = {
+    entry.name: entry
+    for entry in (
+        RobotEntry("table1", "rnc", "table1_arm.urdf",
+                   "the paper's 3-DOF arm (Table 1)", gravity=(0.0, 0.0, -9.8062)),
+        _erd("double_pendulum", "double_pendulum_description/urdf/double_pendulum.urdf",
+             "2-DOF double pendulum"),
+        _erd("twodof", "asr_twodof_description/urdf/TwoDofs.urdf", "ASR 2-DOF planar arm"),
+        _erd("finger_edu", "finger_edu_description/robots/finger_edu.urdf",
+             "TriFinger-edu single finger, 3 DOF"),
+        _erd("ur3", "ur_description/urdf/ur3_robot.urdf", "Universal Robots UR3, 6 DOF"),
+        _erd("ur5", "ur_description/urdf/ur5_robot.urdf", "Universal Robots UR5, 6 DOF"),
+        _erd("ur10", "ur_description/urdf/ur10_robot.urdf", "Universal Robots UR10, 6 DOF"),
+        _erd("panda", "panda_description/urdf/panda.urdf",
+             "Franka Emika Panda, 7 DOF (fingers locked)",
+             panda_finger_joint1=0.0, panda_finger_joint2=0.0),
+        _erd("xarm7", "xarm_description/urdf/xarm7.urdf", "UFactory xArm7, 7 DOF"),
+        _erd("z1", "z1_description/urdf/z1.urdf", "Unitree Z1, 6 DOF (gripper locked)",
+             jointGripper=0.0),
+        _erd("talos_left_arm", "talos_data/robots/talos_left_arm.urdf",
+             "TALOS left arm, 6 DOF (gripper locked)", gripper_left_joint=0.0),
+        _erd("flying_arm_2", "borinot_description/urdf/borinot_flying_arm_2.urdf",
+             "Borinot 2-DOF flying arm, base fixed"),
+        _erd("flying_arm_5", "hextilt_description/urdf/hextilt_flying_arm_5.urdf",
+             "Hextilt 5-DOF flying arm, base fixed"),
+    )
+}
+
+#: Serial arms of example-robot-data that rnc refuses, and why.
+REFUSED = {
+    "kinova": "its three finger joints are continuous (nq != nv)",
+    "double_pendulum_continuous": "continuous joints (nq != nv)",
+    "so100": "a link and a joint are both named 'gripper', so Pinocchio's buildReducedModel "
+             "cannot lock the gripper",
+    "so101": "as so100",
+}
+
+
+def robot_names() -> list[str]:
+    """Names of every arm in the catalog."""
+    return sorted(ROBOTS)
+
+
+def get_entry(name: str) -> RobotEntry:
+    """The catalog entry called ``name``.
+
+    Raises:
+        UnknownNameError: no arm of that name.
+    """
+    if name not in ROBOTS:
+        raise UnknownNameError("robot", name, ROBOTS)
+    return ROBOTS[name]
+
+
+def load_robot(name: str, lock_joints: Mapping[str, float] | Sequence[str] | None = None
+               ) -> Robot:
+    """Load the arm called ``name``; ``lock_joints`` None uses the catalog's default."""
+    return get_entry(name).load(lock_joints)
