@@ -89,7 +89,201 @@ def get_argument_parser() -> argparse.ArgumentParser:
     paper.add_argument("--quiet", action="store_true", help="no progress bars")
     _add_neural_options(paper)
     paper.set_defaults(handler=run_paper)
+
+    robots = commands.add_parser("robots", help="list the arms that load by name")
+    robots.set_defaults(handler=run_robots)
+
+    run = commands.add_parser("run", help="one run of one controller on one arm")
+    _add_run_options(run)
+    run.add_argument("--controller", choices=["nc", "pd", "pdg", "ctc"], default="nc",
+                     help="nc: the paper's (model-blind); pd; pdg: PD + gravity from the model; "
+                          "ctc: computed torque from the model (default: %(default)s)")
+    run.set_defaults(handler=run_run)
+
+    compare = commands.add_parser(
+        "compare", help="every controller on the same arm, reference and disturbances")
+    _add_run_options(compare)
+    compare.set_defaults(handler=run_compare)
     return parser
+
+
+def _add_run_options(parser: argparse.ArgumentParser) -> None:
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--urdf", type=Path, help="a URDF file")
+    source.add_argument("--robot", help="an arm by name (see: rnc robots)")
+    parser.add_argument("--package-dir", type=Path, action="append", default=[],
+                        help="folder for package:// mesh paths (repeatable)")
+    parser.add_argument("--lock-joints", type=_locks, metavar="NAME[=VALUE],...",
+                        help="joints held fixed (default value 0)")
+    parser.add_argument("--q0", type=_float_list, help="initial positions [rad], "
+                        "comma-separated, driven joints in model order (default: neutral)")
+    parser.add_argument("--qref", type=_float_list, help="target positions [rad] (default: "
+                        "q0 + 0.5 rad alternating, inside the limits)")
+    parser.add_argument("--reference", choices=["step", "quintic", "sine"], default="step")
+    parser.add_argument("--move-time", type=float, default=2.0, help="quintic move [s]")
+    parser.add_argument("--frequency", type=float, default=0.2, help="sine frequency [Hz]")
+    parser.add_argument("--duration", type=float, default=10.0, help="t_f [s]")
+    parser.add_argument("--dt", type=float, default=1e-3, help="control period [s]")
+    parser.add_argument("--noise", type=_floats, default=0.0,
+                        help="torque noise amplitude A_WN [N m], one or one per joint")
+    parser.add_argument("--load", type=_load, action="append", default=[],
+                        metavar="LINK:MASS:TIME", help="link mass change (repeatable)")
+    parser.add_argument("--gains", choices=["auto", "model", "paper"], default="auto",
+                        help="auto: from an identified inertia (model-free); model: from "
+                             "Pinocchio's mass matrix; paper: 15/50/2 (default: %(default)s)")
+    parser.add_argument("--mass-scale", type=float, default=1.0,
+                        help="factor on the masses of the model-based baselines' model")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--no-figures", action="store_true")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _float_list(text: str) -> tuple[float, ...]:
+    value = _floats(text)
+    return value if isinstance(value, tuple) else (value,)
+
+
+def _locks(text: str) -> dict[str, float]:
+    locks = {}
+    for item in filter(None, text.split(",")):
+        name, _, value = item.partition("=")
+        try:
+            locks[name.strip()] = float(value) if value else 0.0
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"bad lock {item!r}: expected NAME[=VALUE]")
+    return locks
+
+
+def _load(text: str) -> Any:
+    from .disturbances import LoadChange
+
+    parts = text.rsplit(":", 2)
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"bad load {text!r}: expected LINK:MASS:TIME")
+    try:
+        return LoadChange(parts[0], float(parts[1]), float(parts[2]))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"bad load {text!r}: {error}") from None
+
+
+def _robot_from_args(args: argparse.Namespace) -> Any:
+    from .catalog import load_robot
+    from .robot import Robot
+
+    if args.robot:
+        return load_robot(args.robot, args.lock_joints)
+    return Robot.from_urdf(args.urdf, package_dirs=args.package_dir,
+                           lock_joints=args.lock_joints)
+
+
+def _spec_from_args(args: argparse.Namespace, controller: str) -> Any:
+    from .runs import RunSpec
+
+    return RunSpec(
+        controller=controller, q0=args.q0, q_ref=args.qref, reference=args.reference,
+        duration=args.duration, dt=args.dt, noise=args.noise, loads=tuple(args.load),
+        gains=args.gains, seed=args.seed, mass_scale=args.mass_scale,
+        move_time=args.move_time, frequency=args.frequency)
+
+
+def run_robots(args: argparse.Namespace) -> int:
+    """``rnc robots``: the arms that load by name."""
+    from .catalog import REFUSED, ROBOTS
+
+    for name, entry in ROBOTS.items():
+        locks = f"  locked: {', '.join(entry.lock_joints)}" if entry.lock_joints else ""
+        print(f"{name:16s} {entry.source:19s} {entry.description}{locks}")
+    print("\nrefused: " + "; ".join(f"{name} ({why})" for name, why in REFUSED.items()))
+    return 0
+
+
+def run_run(args: argparse.Namespace) -> int:
+    """``rnc run``: one controller, one arm; summary.json, run.npz, run.png."""
+    from ._io import write_figure, write_json
+    from .runs import execute
+
+    robot = _robot_from_args(args)
+    result = execute(robot, _spec_from_args(args, args.controller), progress=not args.quiet)
+    out: Path = args.out
+    result.rollout.save(out / "run.npz")
+    write_json(out / "summary.json", result.summary)
+    if not args.no_figures:
+        from .plots import plot_rollout
+
+        write_figure(out / "run.png",
+                     plot_rollout(result.rollout, f"{robot.name}: {args.controller}"))
+    print(_run_line(args.controller, result.summary))
+    print(f"wrote {out}/summary.json, run.npz" + ("" if args.no_figures else ", run.png"))
+    return 0
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    """``rnc compare``: every controller on one arm; a table, JSON, CSV and a figure."""
+    import csv
+    import io
+
+    from ._io import write_atomic, write_figure, write_json
+    from .runs import execute
+
+    robot = _robot_from_args(args)
+    runs = {}
+    for controller in ("nc", "pd", "pdg", "ctc"):
+        runs[controller] = execute(robot, _spec_from_args(args, controller),
+                                   progress=not args.quiet)
+    out: Path = args.out
+    rows = [_compare_row(name, result.summary) for name, result in runs.items()]
+    write_json(out / "compare.json", {"robot": robot.name, "runs": rows})
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    write_atomic(out / "compare.csv", lambda handle: handle.write(buffer.getvalue().encode()))
+    for name, result in runs.items():
+        result.rollout.save(out / f"{name}.npz")
+    if not args.no_figures:
+        from .plots import plot_comparison
+
+        write_figure(out / "compare.png", plot_comparison(
+            {name: result.rollout for name, result in runs.items()},
+            f"{robot.name}: {args.reference} reference"))
+    header = (f"{'controller':10s} {'diverged':8s} {'max final err':>13s} {'settling':>9s} "
+              f"{'RMS err':>9s} {'effort':>9s} {'E_U':>9s} {'FF-RNEA':>9s}")
+    print(header)
+    for row in rows:
+        settling = "never" if row["settling_time_s"] is None else f"{row['settling_time_s']:.2f}"
+        print(f"{row['controller']:10s} {row['diverged']!s:8s} "
+              f"{row['max_final_error_rad']:13.2e} {settling:>9s} {row['rms_error_rad']:9.2e} "
+              f"{row['effort_rms_N_m']:9.3g} {row['E_U']:9.2e} "
+              f"{row['feedforward_vs_rnea_ref_rms_N_m']:9.3g}")
+    print(f"wrote {out}/compare.json, compare.csv"
+          + ("" if args.no_figures else ", compare.png"))
+    return 0
+
+
+def _compare_row(name: str, summary: dict[str, Any]) -> dict[str, Any]:
+    import math
+
+    return {
+        "controller": name,
+        "diverged": summary["diverged"],
+        "max_final_error_rad": max(summary["final_error_rad"]),
+        "settling_time_s": summary["settling_time_s"],
+        "rms_error_rad": math.sqrt(sum(x * x for x in summary["rms_error_rad"])),
+        "effort_rms_N_m": summary["effort_rms_N_m"],
+        "E_U": summary["E_U"],
+        "feedforward_vs_rnea_ref_rms_N_m": math.sqrt(sum(
+            x * x for x in summary["torque_comparison"]["U_NC_vs_rnea_reference"]["all"])),
+    }
+
+
+def _run_line(controller: str, s: dict[str, Any]) -> str:
+    status = "DIVERGED: " + s["stop_reason"] if s["diverged"] else "converged"
+    settling = s["settling_time_s"]
+    return (f"{s['robot']} {controller} ({status}): max final error "
+            f"{max(s['final_error_rad']):.2e} rad, settling "
+            f"{'never' if settling is None else f'{settling:.2f} s'}, E_U {s['E_U']:.2e}, "
+            f"gains {s['gains']['source']}")
 
 
 def run_paper(args: argparse.Namespace) -> int:

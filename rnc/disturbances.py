@@ -20,17 +20,19 @@ class TorqueNoise:
     constant over the period like the controller's torque (zero-order hold).
 
     Attributes:
-        amplitude: maximum amplitude A_WN [N m]; 0 disables the noise.
+        amplitude: maximum amplitude A_WN [N m], one for all joints or one per joint;
+            0 disables the noise.
         seed: seed of the noise generator.
         sigmas: standard deviation as a fraction of ``amplitude`` (1/3 by default).
     """
 
-    amplitude: float
+    amplitude: float | tuple[float, ...]
     seed: int = 0
     sigmas: float = 3.0
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.amplitude) and self.amplitude >= 0.0):
+        amplitude = np.asarray(self.amplitude, dtype=float)
+        if amplitude.ndim > 1 or not np.all(np.isfinite(amplitude) & (amplitude >= 0.0)):
             raise ConfigError(f"noise amplitude must be >= 0 [N m], got {self.amplitude}")
         if not (np.isfinite(self.sigmas) and self.sigmas > 0.0):
             raise ConfigError(f"noise sigmas must be > 0, got {self.sigmas}")
@@ -41,10 +43,11 @@ class TorqueNoise:
 
     def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
         """One draw per joint [N m]."""
-        if self.amplitude == 0.0:
+        amplitude = np.broadcast_to(np.asarray(self.amplitude, dtype=float), (size,))
+        if not amplitude.any():
             return np.zeros(size)
-        draw = rng.normal(0.0, self.amplitude / self.sigmas, size)
-        return np.clip(draw, -self.amplitude, self.amplitude)
+        draw = rng.normal(0.0, 1.0, size) * (amplitude / self.sigmas)
+        return np.clip(draw, -amplitude, amplitude)
 
 
 @dataclass(frozen=True)

@@ -16,13 +16,13 @@ def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
     """The analogue of the paper's Figs. 5-7, plus V(t).
 
     Panels: joint angles with the reference; torques U (solid), U_NC (dashed) and the
-    model's torque along the reference RNEA(q_ref, v_ref, a_ref) (dotted); the Lyapunov
-    value V of eq. 9 on a log scale.
+    model's torque along the reference RNEA(q_ref, v_ref, a_ref) (dotted); the gap
+    U_NC - RNEA(ref) per joint; the Lyapunov value V of eq. 9 on a log scale.
     """
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9.0, 9.0), layout="constrained")
-    ax_q, ax_u, ax_v = fig.subplots(3, 1, sharex=True)
+    fig = Figure(figsize=(9.0, 11.0), layout="constrained")
+    ax_q, ax_u, ax_gap, ax_v = fig.subplots(4, 1, sharex=True)
     colors = [f"C{i}" for i in range(len(rollout.joint_names))]
     t = rollout.t
     for j, (name, color) in enumerate(zip(rollout.joint_names, colors, strict=True)):
@@ -33,17 +33,44 @@ def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
                   label=f"U_NC {name}")
         ax_u.plot(t, rollout.tau_ref[:, j], color=color, linestyle=":", linewidth=1.5,
                   label=f"RNEA(ref) {name}")
+        ax_gap.plot(t, rollout.u_nc[:, j] - rollout.tau_ref[:, j], color=color,
+                    linewidth=0.8, label=name)
     ax_q.set_ylabel("joint angle [rad]")
     ax_q.legend(loc="upper right", fontsize="small", title="dotted: reference",
                 title_fontsize="small")
     ax_u.set_ylabel("torque [N m]")
     ax_u.legend(loc="upper right", fontsize="x-small", ncol=3)
+    ax_gap.set_ylabel("U_NC - RNEA(ref) [N m]")
+    ax_gap.legend(loc="upper right", fontsize="x-small", ncol=2)
     lyapunov = np.where(rollout.lyapunov > 0, rollout.lyapunov, np.nan)
     ax_v.semilogy(t, lyapunov, color="k", linewidth=0.8)
     ax_v.set_ylabel("Lyapunov V (eq. 9)")
     ax_v.set_xlabel("time [s]")
-    for ax in (ax_q, ax_u, ax_v):
+    for ax in (ax_q, ax_u, ax_gap, ax_v):
         ax.grid(True, alpha=0.3)
     status = "diverged: " + (rollout.stop_reason or "") if rollout.diverged else ""
     fig.suptitle(" ".join(part for part in (title, status) if part))
+    return fig
+
+
+def plot_comparison(rollouts: dict[str, Rollout], title: str = "") -> Figure:
+    """Controllers overlaid: tracking-error norm (log), torque norm, and U_NC - RNEA(ref)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9.0, 8.0), layout="constrained")
+    ax_e, ax_u, ax_gap = fig.subplots(3, 1, sharex=True)
+    for name, rollout in rollouts.items():
+        error = np.linalg.norm(rollout.error, axis=1)
+        ax_e.semilogy(rollout.t, np.where(error > 0, error, np.nan), label=name, linewidth=1.0)
+        ax_u.plot(rollout.t, np.linalg.norm(rollout.u, axis=1), label=name, linewidth=0.8)
+        gap = np.linalg.norm(rollout.u_nc - rollout.tau_ref, axis=1)
+        ax_gap.semilogy(rollout.t, np.where(gap > 0, gap, np.nan), label=name, linewidth=0.8)
+    ax_e.set_ylabel("|q - q_ref| [rad]")
+    ax_u.set_ylabel("|U| [N m]")
+    ax_gap.set_ylabel("|feedforward - RNEA(ref)| [N m]")
+    ax_gap.set_xlabel("time [s]")
+    for ax in (ax_e, ax_u, ax_gap):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small")
+    fig.suptitle(title)
     return fig

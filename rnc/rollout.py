@@ -98,6 +98,22 @@ class Rollout:
         """RMS of U_NC - RNEA(q_ref, v_ref, a_ref) over the last ``window`` seconds [N m]."""
         return metrics.rms(self.u_nc - self.tau_ref, metrics.window_mask(self.t, window))
 
+    def torque_comparison(self, window: float | None = 1.0) -> dict[str, dict[str, list[float]]]:
+        """Per-joint RMS gaps between the controller's torques and the model's [N m].
+
+        ``rnea_realised`` is RNEA(q, v, a) of the simulated motion (the torque the actuators
+        delivered, noise included); ``rnea_reference`` is RNEA(q_ref, v_ref, a_ref). Each gap
+        is given over the whole run (``all``) and over the last ``window`` seconds (``last``).
+        """
+        realised = self.u_rob + self.disturbance
+        pairs = {"U_NC_vs_rnea_realised": self.u_nc - realised,
+                 "U_NC_vs_rnea_reference": self.u_nc - self.tau_ref,
+                 "U_vs_rnea_reference": self.u - self.tau_ref}
+        everything = metrics.window_mask(self.t, None)
+        last = metrics.window_mask(self.t, window)
+        return {name: {"all": metrics.rms(gap, everything).tolist(),
+                       "last": metrics.rms(gap, last).tolist()} for name, gap in pairs.items()}
+
     def lyapunov_increases(self) -> int:
         """Steps at which V rose (V_{k+1} > V_k); eq. 14 promises none in continuous time."""
         return metrics.increases(self.lyapunov)
@@ -117,6 +133,7 @@ class Rollout:
             "settling_time_s": settling,
             "E_U": self.e_u(),
             "final_U": self.u[-1].tolist(),
+            "effort_rms_N_m": float(np.sqrt(np.mean(np.sum(self.u * self.u, axis=1)))),
             "mean_U_last_second": self.mean_torque(1.0).tolist(),
             "final_U_NC": self.u_nc[-1].tolist(),
             "final_tau_ref": self.tau_ref[-1].tolist(),

@@ -1,0 +1,80 @@
+"""Model-free inertia estimate: torque pulses on the plant, measured accelerations."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import ConfigError
+from .plant import Plant
+
+
+@dataclass(frozen=True)
+class InertiaEstimate:
+    """A joint-space inertia estimate and how it was obtained.
+
+    Attributes:
+        inertia: estimated M (symmetric) [kg m^2].
+        inverse: estimated M^-1, as measured.
+        pulses: torque pulse per joint [N m].
+        steps: control periods the identification took.
+        drift: largest joint motion during the identification [rad].
+        source: ``"identified"`` (model-free) or ``"model"`` (Pinocchio's mass matrix).
+    """
+
+    inertia: np.ndarray
+    inverse: np.ndarray
+    pulses: np.ndarray
+    steps: int
+    drift: float
+    source: str = "identified"
+
+
+def identify_inertia(
+    plant: Plant,
+    pulse_fraction: float = 0.05,
+    min_pulse: float = 0.1,
+    repeats: int = 2,
+) -> InertiaEstimate:
+    """Estimate M at the plant's current pose from measured accelerations alone.
+
+    For each joint j, three control periods apply no torque, a pulse tau_j e_j, and no
+    torque again; the accelerations are measured as differences of measured velocities
+    over one period. Column j of M^-1 is the pulse's acceleration minus the mean of its two
+    neighbours (which cancels gravity, Coriolis and their slow drift), divided by tau_j.
+    The arm is otherwise free, so it sags a little (``drift``). Uses only ``plant.step`` and
+    the measured ``q``, ``v``: no model.
+
+    Args:
+        plant: the arm, at the pose of interest and at rest.
+        pulse_fraction: pulse as a fraction of each joint's effort limit.
+        min_pulse: smallest pulse [N m], used where the limit is missing or small.
+        repeats: how many pulse sequences per joint are averaged (noise).
+
+    Returns:
+        The estimate; the plant has moved on by ``steps`` periods.
+    """
+    if repeats < 1:
+        raise ConfigError(f"repeats must be >= 1, got {repeats}")
+    d, dt = plant.model.nv, plant.config.dt
+    limits = plant.robot.effort_limits
+    pulses = np.maximum(np.where(np.isfinite(limits), pulse_fraction * limits, 0.0), min_pulse)
+    q_start = plant.q.copy()
+    inverse = np.zeros((d, d))
+    steps = drift = 0
+    for _ in range(repeats):
+        for j in range(d):
+            accelerations = []
+            for torque in (0.0, pulses[j], 0.0):
+                tau = np.zeros(d)
+                tau[j] = torque
+                v_before = plant.v.copy()
+                plant.step(tau)
+                accelerations.append((plant.v - v_before) / dt)
+                steps += 1
+            response = accelerations[1] - 0.5 * (accelerations[0] + accelerations[2])
+            inverse[:, j] += response / pulses[j] / repeats
+            drift = max(drift, float(np.abs(plant.q - q_start).max()))
+    inverse = 0.5 * (inverse + inverse.T)
+    return InertiaEstimate(np.linalg.inv(inverse), inverse, pulses, steps, drift)
