@@ -151,7 +151,7 @@ def _locks(text: str) -> dict[str, float]:
         try:
             locks[name.strip()] = float(value) if value else 0.0
         except ValueError:
-            raise argparse.ArgumentTypeError(f"bad lock {item!r}: expected NAME[=VALUE]")
+            raise argparse.ArgumentTypeError(f"bad lock {item!r}: expected NAME[=VALUE]") from None
     return locks
 
 

@@ -35,7 +35,8 @@ def identify_inertia(
     plant: Plant,
     pulse_fraction: float = 0.05,
     min_pulse: float = 0.1,
-    repeats: int = 2,
+    repeats: int = 8,
+    floor: float = 1e-3,
 ) -> InertiaEstimate:
     """Estimate M at the plant's current pose from measured accelerations alone.
 
@@ -43,14 +44,19 @@ def identify_inertia(
     torque again; the accelerations are measured as differences of measured velocities
     over one period. Column j of M^-1 is the pulse's acceleration minus the mean of its two
     neighbours (which cancels gravity, Coriolis and their slow drift), divided by tau_j.
-    The arm is otherwise free, so it sags a little (``drift``). Uses only ``plant.step`` and
-    the measured ``q``, ``v``: no model.
+    The arm is otherwise free, so it sags a little (``drift``); each repeat starts again
+    from the initial pose at rest (in simulation, :meth:`Plant.reset_state`; on a robot,
+    after bringing it back), and repeats average out torque noise. The measured M^-1 is
+    symmetrised and its eigenvalues floored at ``floor`` times the largest, so that noise
+    cannot make the estimate indefinite. Uses only ``plant.step`` and the measured ``q``,
+    ``v``: no model.
 
     Args:
         plant: the arm, at the pose of interest and at rest.
         pulse_fraction: pulse as a fraction of each joint's effort limit.
         min_pulse: smallest pulse [N m], used where the limit is missing or small.
         repeats: how many pulse sequences per joint are averaged (noise).
+        floor: smallest eigenvalue of the estimated M^-1, relative to its largest.
 
     Returns:
         The estimate; the plant has moved on by ``steps`` periods.
@@ -62,8 +68,10 @@ def identify_inertia(
     pulses = np.maximum(np.where(np.isfinite(limits), pulse_fraction * limits, 0.0), min_pulse)
     q_start = plant.q.copy()
     inverse = np.zeros((d, d))
-    steps = drift = 0
+    steps, drift = 0, 0.0
+    v_start = plant.v.copy()
     for _ in range(repeats):
+        plant.reset_state(q_start, v_start)
         for j in range(d):
             accelerations = []
             for torque in (0.0, pulses[j], 0.0):
@@ -76,5 +84,8 @@ def identify_inertia(
             response = accelerations[1] - 0.5 * (accelerations[0] + accelerations[2])
             inverse[:, j] += response / pulses[j] / repeats
             drift = max(drift, float(np.abs(plant.q - q_start).max()))
-    inverse = 0.5 * (inverse + inverse.T)
-    return InertiaEstimate(np.linalg.inv(inverse), inverse, pulses, steps, drift)
+    values, vectors = np.linalg.eigh(0.5 * (inverse + inverse.T))
+    values = np.maximum(values, floor * values.max())
+    inverse = (vectors * values) @ vectors.T
+    inertia = (vectors / values) @ vectors.T
+    return InertiaEstimate(0.5 * (inertia + inertia.T), inverse, pulses, steps, drift)

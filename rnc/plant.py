@@ -89,6 +89,12 @@ class Plant:
         self.last_disturbance = np.zeros(self.model.nv)
         self.last_acceleration = np.zeros(self.model.nv)
 
+    def reset_state(self, q: Sequence[float] | np.ndarray,
+                    v: Sequence[float] | np.ndarray | None = None) -> None:
+        """Put the arm at (q, v) without touching time, payload or the noise stream."""
+        self.q = self._vector(q, "q", self.q)
+        self.v = self._vector(v, "v", np.zeros(self.model.nv))
+
     @property
     def t(self) -> float:
         """Current time [s]."""

@@ -134,6 +134,7 @@ class Rollout:
             "E_U": self.e_u(),
             "final_U": self.u[-1].tolist(),
             "effort_rms_N_m": float(np.sqrt(np.mean(np.sum(self.u * self.u, axis=1)))),
+            "max_abs_U": np.abs(self.u).max(axis=0).tolist(),
             "mean_U_last_second": self.mean_torque(1.0).tolist(),
             "final_U_NC": self.u_nc[-1].tolist(),
             "final_tau_ref": self.tau_ref[-1].tolist(),

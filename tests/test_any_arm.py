@@ -1,0 +1,100 @@
+"""Other arms: identification, the sampled-loop design against simulation, convergence."""
+
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from rnc.catalog import load_robot
+from rnc.controllers._gains import gain_matrix
+from rnc.controllers.computed_torque import ComputedTorqueController
+from rnc.controllers.neural import NeuralController, network_output
+from rnc.identification import identify_inertia
+from rnc.plant import Plant
+from rnc.references import StepReference
+from rnc.runs import RunSpec, default_q0, default_qref, execute, mass_matrix
+from rnc.simulation import SimulationConfig, simulate
+from rnc.tuning import design_gains, sampled_loop_matrix
+
+
+@pytest.fixture(scope="module", params=["ur5", "panda"])
+def arm(request):
+    return load_robot(request.param)
+
+
+@pytest.mark.parametrize("name", ["table1", "ur5"])
+def test_identified_inertia_matches_pinocchio(name):
+    robot = load_robot(name)
+    q0 = default_q0(robot)
+    estimate = identify_inertia(Plant(robot, q0=q0))
+    true = mass_matrix(robot, q0)
+    assert np.linalg.norm(estimate.inertia - true) / np.linalg.norm(true) < 0.10
+    np.testing.assert_allclose(np.diag(estimate.inertia), np.diag(true), rtol=0.10)
+
+
+def test_default_poses_respect_limits(arm):
+    q0 = default_q0(arm)
+    q_ref = default_qref(arm, q0)
+    assert np.all(q_ref >= arm.lower_limits) and np.all(q_ref <= arm.upper_limits)
+    np.testing.assert_allclose(np.abs(q_ref - q0), 0.5)
+
+
+def test_linearised_prediction_agrees_with_simulation(arm):
+    """A small step: the sampled-loop model predicts the simulated error to a few percent."""
+    d = arm.nv
+    q0 = default_q0(arm)
+    q_ref = q0 + 0.01 * np.where(np.arange(d) % 2 == 0, 1.0, -1.0)
+    design = design_gains(mass_matrix(arm, q0), 1e-3)
+    config = replace(design.neural, seed=3)
+    rollout = simulate(Plant(arm, q0=q0), NeuralController(d, config),
+                       StepReference(tuple(q_ref)), SimulationConfig(duration=3.0))
+    data = arm.model.createData()
+
+    def gravity(q):
+        return pin.computeGeneralizedGravity(arm.model, data, q).copy()
+
+    eps = 1e-6
+    stiffness = np.column_stack([(gravity(q_ref + eps * e) - gravity(q_ref - eps * e)) / (2 * eps)
+                                 for e in np.eye(d)])
+    a = sampled_loop_matrix(mass_matrix(arm, q_ref), config, 1e-3, stiffness)
+    net = NeuralController(d, config)
+    c0 = network_output(net.w1, net.w2, np.concatenate([q0, np.zeros(d)])) - gravity(q_ref)
+    dq = q0 - q_ref
+    z = np.concatenate([dq, np.zeros(d), c0, np.zeros(d),
+                        c0 - gain_matrix(config.lambda2, d, "lambda2") @ dq])
+    predicted = []
+    for _ in rollout.t:
+        predicted.append(z[:d])
+        z = a @ z
+    scale = np.abs(rollout.error).max()
+    assert np.abs(np.array(predicted) - rollout.error).max() < 0.05 * scale
+    assert design.stable
+
+
+@pytest.mark.parametrize("noisy", [False, True])
+def test_neural_controller_converges_with_defaults(arm, noisy):
+    noise = 0.0
+    if noisy:  # noise scaled to the arm: alone it would accelerate each joint by <= 5 rad/s^2
+        noise = tuple(5.0 * np.diag(mass_matrix(arm, default_q0(arm))))
+    result = execute(arm, RunSpec(noise=noise, duration=10.0))
+    assert not result.rollout.diverged, result.rollout.stop_reason
+    assert result.rollout.final_error().max() < 1e-2
+
+
+def test_quintic_tracking_is_reported(arm):
+    result = execute(arm, RunSpec(reference="quintic", duration=4.0))
+    assert not result.rollout.diverged
+    rms = np.asarray(result.summary["rms_error_rad"])
+    assert np.all(np.isfinite(rms)) and rms.max() < 0.05
+
+
+def test_computed_torque_with_exact_model_tracks_to_round_off(arm):
+    q0 = default_q0(arm)
+    q_ref = default_qref(arm, q0)
+    rollout = simulate(Plant(arm, q0=q0), ComputedTorqueController(arm, 400.0, 40.0),
+                       StepReference(tuple(q_ref)), SimulationConfig(duration=3.0))
+    assert rollout.final_error().max() < 1e-12
+    wrong = simulate(Plant(arm, q0=q0), ComputedTorqueController(arm, 400.0, 40.0, 1.3),
+                     StepReference(tuple(q_ref)), SimulationConfig(duration=3.0))
+    assert wrong.final_error().max() > 1e-6  # a wrong model leaves a steady error
