@@ -116,7 +116,8 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lock-joints", type=_locks, metavar="NAME[=VALUE],...",
                         help="joints held fixed (default value 0)")
     parser.add_argument("--q0", type=_float_list, help="initial positions [rad], "
-                        "comma-separated, driven joints in model order (default: neutral)")
+                        "comma-separated, driven joints in model order (default: neutral); "
+                        "write --q0=-1,2 when the first value is negative")
     parser.add_argument("--qref", type=_float_list, help="target positions [rad] (default: "
                         "q0 + 0.5 rad alternating, inside the limits)")
     parser.add_argument("--reference", choices=["step", "quintic", "sine"], default="step")

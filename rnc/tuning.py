@@ -34,6 +34,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .controllers._gains import gain_matrix
 from .controllers.neural import NeuralConfig
 from .exceptions import ConfigError
 
@@ -114,15 +115,20 @@ class GainDesign:
 
     def summary(self) -> dict[str, object]:
         """JSON-ready description."""
+        d = self.kp.shape[0]
+
+        def number(value: float) -> float | None:
+            return float(value) if np.isfinite(value) else None
+
         return {
-            "source": self.source, "bandwidth_rad_s": self.bandwidth, "ratio": self.ratio,
-            "beta": self.beta,
-            "spectral_radius": self.spectral_radius,
-            "required_radius": self.required_radius, "stable": self.stable,
+            "source": self.source, "bandwidth_rad_s": number(self.bandwidth),
+            "ratio": number(self.ratio), "beta": self.beta,
+            "spectral_radius": number(self.spectral_radius),
+            "required_radius": number(self.required_radius), "stable": self.stable,
             "inertia_samples": self.samples, "hidden": self.neural.hidden,
             "psi": self.neural.psi,
-            "lambda1_diag": np.diag(np.asarray(self.neural.lambda1)).tolist(),
-            "lambda2_diag": np.diag(np.asarray(self.neural.lambda2)).tolist(),
+            "lambda1_diag": np.diag(gain_matrix(self.neural.lambda1, d, "lambda1")).tolist(),
+            "lambda2_diag": np.diag(gain_matrix(self.neural.lambda2, d, "lambda2")).tolist(),
         }
 
 
@@ -140,8 +146,6 @@ def sampled_loop_matrix(
         dt: control period [s].
         gravity_stiffness: dG/dq at the pose [N m/rad], or None for 0.
     """
-    from .controllers._gains import gain_matrix
-
     d = inertia.shape[0]
     kp = gain_matrix(neural.lambda2, d, "lambda2")
     kd = gain_matrix(neural.lambda1, d, "lambda1")

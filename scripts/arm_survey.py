@@ -4,9 +4,9 @@
 For each arm: q0 = neutral (inside the limits), q_ref = q0 + 0.5 rad alternating, 10 s at
 1 kHz, gains ``auto`` (model-free identification), without noise and with noise scaled to
 the arm (amplitude 5 rad/s^2 times each joint's inertia M_jj at q0: the noise alone would
-accelerate a joint by at most 5 rad/s^2); and a quintic move (2 s) without noise. Prints one line per run
-and, with --json, one JSON object per line. This is the measurement behind the README's
-table of arms.
+accelerate a joint by at most 5 rad/s^2); and a quintic move (2 s) without noise. Prints one
+line per run and, with --json, one JSON object per line. This is the measurement behind the
+README's table of arms.
 
     python scripts/arm_survey.py [--robots ur5 panda] [--gains auto|model|paper]
 """

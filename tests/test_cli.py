@@ -55,3 +55,61 @@ def test_user_errors_exit_2_with_one_line(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err
     assert err.startswith("error: ") and message in err
     assert "Traceback" not in err
+
+
+def test_robots_lists_the_catalog(capsys):
+    assert main(["robots"]) == 0
+    out = capsys.readouterr().out
+    for name in ("table1", "ur5", "panda", "double_pendulum"):
+        assert name in out
+    assert "refused" in out
+
+
+def test_run_writes_summary_npz_and_figure(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", "--robot", "double_pendulum", "--duration", "1", "--out", str(out),
+                 "--quiet", "--reference", "quintic", "--move-time", "0.5"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for field in (*FIELDS, "robot", "controller", "gains", "torque_comparison"):
+        assert field in summary, field
+    assert summary["robot"] == "double_pendulum" and summary["controller"] == "nc"
+    assert summary["gains"]["source"].startswith("identified")
+    assert len(summary["q_ref_rad"]) == 2
+    assert Rollout.load(out / "run.npz").joint_names == ("joint1", "joint2")
+    assert (out / "run.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_run_urdf_with_locks_and_paper_gains(tmp_path):
+    from rnc.robot import TABLE1_URDF
+
+    out = tmp_path / "urdf"
+    assert main(["run", "--urdf", str(TABLE1_URDF), "--lock-joints", "joint1=0.3",
+                 "--gains", "paper", "--controller", "pdg", "--duration", "0.5",
+                 "--qref=-1.0,0.5", "--load", "link3:2.0:0.1", "--out", str(out),
+                 "--quiet", "--no-figures"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["joints"] == ["joint2", "joint3"]
+    assert summary["locked_joints"] == {"joint1": 0.3}
+    assert summary["gains"]["source"] == "paper"
+
+
+def test_compare_writes_table_json_csv(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    assert main(["compare", "--robot", "table1", "--duration", "1", "--out", str(out),
+                 "--quiet", "--no-figures"]) == 0
+    rows = json.loads((out / "compare.json").read_text())["runs"]
+    assert [row["controller"] for row in rows] == ["nc", "pd", "pdg", "ctc"]
+    assert (out / "compare.csv").read_text().splitlines()[0].startswith("controller,")
+    assert "ctc" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--robot", "ur6"], "unknown robot 'ur6'"),
+    (["--robot", "table1", "--qref", "1,2"], "q_ref needs 3 values"),
+    (["--robot", "table1", "--lock-joints", "elbow"], "unknown joint 'elbow'"),
+    (["--robot", "table1", "--load", "hand:2:1"], "unknown link 'hand'"),
+])
+def test_run_user_errors(tmp_path, capsys, argv, message):
+    assert main(["run", *argv, "--out", str(tmp_path), "--quiet", "--duration", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err
