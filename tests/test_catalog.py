@@ -48,7 +48,7 @@ def test_lock_joints_from_file_and_unknown_joint():
 
 
 def test_unknown_robot_lists_names():
-    with pytest.raises(UnknownNameError, match="valid robots: .*panda.*ur5"):
+    with pytest.raises(UnknownNameError, match=r"valid robots: .*panda.*ur5"):
         load_robot("ur6")
 
 

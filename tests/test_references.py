@@ -18,7 +18,7 @@ def central(reference, t, eps=1e-6):
 ])
 def test_derivatives_match_finite_differences(reference):
     for t in np.linspace(0.6, 2.4, 7):
-        q, v, a = reference(t)
+        _, v, a = reference(t)
         dq, dv = central(reference, t)
         np.testing.assert_allclose(v, dq, atol=1e-6)
         np.testing.assert_allclose(a, dv, atol=1e-5)
