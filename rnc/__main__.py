@@ -86,6 +86,9 @@ def get_argument_parser() -> argparse.ArgumentParser:
     paper.add_argument("--integrator", choices=["semi_implicit_euler", "rk4"],
                        default="semi_implicit_euler", help="plant integrator")
     paper.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    paper.add_argument("--html-dir", type=Path,
+                       help="also write one HTML replay per case into this folder")
+    paper.add_argument("--fps", type=float, default=30.0, help="replay frame rate")
     paper.add_argument("--quiet", action="store_true", help="no progress bars")
     _add_neural_options(paper)
     paper.set_defaults(handler=run_paper)
@@ -98,7 +101,15 @@ def get_argument_parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", choices=["nc", "pd", "pdg", "ctc"], default="nc",
                      help="nc: the paper's (model-blind); pd; pdg: PD + gravity from the model; "
                           "ctc: computed torque from the model (default: %(default)s)")
+    run.add_argument("--html", type=Path, help="also write an HTML replay here")
+    run.add_argument("--fps", type=float, default=30.0, help="replay frame rate")
     run.set_defaults(handler=run_run)
+
+    replay = commands.add_parser("replay", help="export a saved run as an HTML replay")
+    replay.add_argument("npz", type=Path, help="a run.npz or <case>.npz written by rnc")
+    replay.add_argument("--html", type=Path, required=True, help="the HTML file to write")
+    replay.add_argument("--fps", type=float, default=30.0, help="frame rate")
+    replay.set_defaults(handler=run_replay)
 
     compare = commands.add_parser(
         "compare", help="every controller on the same arm, reference and disturbances")
@@ -216,6 +227,19 @@ def run_run(args: argparse.Namespace) -> int:
                      plot_rollout(result.rollout, f"{robot.name}: {args.controller}"))
     print(_run_line(args.controller, result.summary))
     print(f"wrote {out}/summary.json, run.npz" + ("" if args.no_figures else ", run.png"))
+    if args.html:
+        _export(result.rollout, robot, args.html, args.fps, f"{robot.name} {args.controller}")
+    return 0
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """``rnc replay``: a saved run to an HTML page."""
+    from .exceptions import ConfigError
+    from .rollout import Rollout
+
+    if not args.npz.is_file():
+        raise ConfigError(f"no such run file: {args.npz}")
+    _export(Rollout.load(args.npz), None, args.html, args.fps, args.npz.stem)
     return 0
 
 
@@ -301,6 +325,7 @@ def run_paper(args: argparse.Namespace) -> int:
     robot = Robot.table1()
     out: Path = args.out
     results: dict[str, Any] = {}
+    rollouts: dict[str, Any] = {}
     config = {
         "robot": str(robot.urdf_path.name), "seed": args.seed, "duration_s": args.duration,
         "dt_s": args.dt, "substeps": args.substeps, "integrator": args.integrator,
@@ -320,6 +345,7 @@ def run_paper(args: argparse.Namespace) -> int:
         summary["paper"] = {"E_U": scenario.paper_e_u,
                             "final_U": list(scenario.paper_final_u)}
         results[scenario.name] = summary
+        rollouts[scenario.name] = rollout
         rollout.save(out / f"{scenario.name}.npz")
         if not args.no_figures:
             from .plots import plot_rollout
@@ -327,10 +353,26 @@ def run_paper(args: argparse.Namespace) -> int:
             write_figure(out / f"{scenario.name}.png",
                          plot_rollout(rollout, f"{scenario.name}: {scenario.description}"))
     write_json(out / "summary.json", {"scenarios": results, "config": config})
+    if not args.no_figures:
+        from .plots import plot_paper
+
+        write_figure(out / "paper.png", plot_paper(rollouts))
     print(_paper_table(results))
     print(f"\nwrote {out}/summary.json, {len(results)} .npz"
-          + ("" if args.no_figures else " and .png") + " files")
+          + ("" if args.no_figures else ", .png and paper.png") + " files")
+    if args.html_dir:
+        for name, rollout in rollouts.items():
+            _export(rollout, robot, args.html_dir / f"{name}.html", args.fps, name)
     return 0
+
+
+def _export(rollout: Any, robot: Any, path: Path, fps: float, title: str) -> None:
+    """Write a replay and say what it cost; after every other output is written."""
+    from .replay import export_html
+
+    info = export_html(rollout, path, robot, fps=fps, title=title)
+    print(f"wrote {info.path} ({info.size_bytes / 1e6:.1f} MB, {info.frames} frames at "
+          f"{info.fps:g} fps, {info.seconds:.1f} s)")
 
 
 def _paper_table(results: dict[str, Any]) -> str:

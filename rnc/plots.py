@@ -74,3 +74,33 @@ def plot_comparison(rollouts: dict[str, Rollout], title: str = "") -> Figure:
         ax.legend(loc="upper right", fontsize="small")
     fig.suptitle(title)
     return fig
+
+
+def plot_paper(rollouts: dict[str, Rollout]) -> Figure:
+    """The three paper cases side by side, like the paper's Figs. 5-7.
+
+    Top row: joint angles with the reference; bottom row: U (solid), U_NC (dashed) and
+    RNEA along the reference (dotted).
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5.0 * len(rollouts), 7.0), layout="constrained")
+    axes = fig.subplots(2, len(rollouts), sharex=True, squeeze=False)
+    for column, (name, rollout) in enumerate(rollouts.items()):
+        ax_q, ax_u = axes[0, column], axes[1, column]
+        for j, joint in enumerate(rollout.joint_names):
+            color = f"C{j}"
+            ax_q.plot(rollout.t, rollout.q[:, j], color=color, label=joint)
+            ax_q.plot(rollout.t, rollout.q_ref[:, j], color=color, linestyle=":")
+            ax_u.plot(rollout.t, rollout.u[:, j], color=color, linewidth=0.6)
+            ax_u.plot(rollout.t, rollout.u_nc[:, j], color=color, linestyle="--")
+            ax_u.plot(rollout.t, rollout.tau_ref[:, j], color=color, linestyle=":")
+        ax_q.set_title(name)
+        ax_u.set_xlabel("time [s]")
+        ax_u.set_ylim(np.percentile(rollout.u, 0.5) - 5, np.percentile(rollout.u, 99.5) + 5)
+        for ax in (ax_q, ax_u):
+            ax.grid(True, alpha=0.3)
+    axes[0, 0].set_ylabel("joint angle [rad]")
+    axes[1, 0].set_ylabel("torque [N m]: U, U_NC --, RNEA(ref) :")
+    axes[0, 0].legend(loc="upper right", fontsize="small")
+    return fig

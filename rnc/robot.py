@@ -166,6 +166,20 @@ class Robot:
         robot._visual_model = self._visual_model
         return robot
 
+    def description(self) -> dict[str, Any]:
+        """What it takes to load this robot again (saved with rollouts, for replays)."""
+        return {"name": self.name, "urdf": str(self.urdf_path),
+                "package_dirs": [str(p) for p in self.package_dirs],
+                "locked_joints": dict(self.locked_joints)}
+
+    @classmethod
+    def from_description(cls, description: Mapping[str, Any]) -> Robot:
+        """Load a robot from :meth:`description`'s output."""
+        robot = cls.from_urdf(description["urdf"], package_dirs=description["package_dirs"],
+                              lock_joints=description["locked_joints"])
+        robot.name = description["name"]
+        return robot
+
     @property
     def nq(self) -> int:
         """Dimension of the configuration vector."""

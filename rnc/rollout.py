@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,7 @@ class Rollout:
         dt: control period [s].
         diverged: the run stopped early (see ``stop_reason``).
         stop_reason: why it stopped early, or None.
+        robot: how to load the robot again (:meth:`Robot.description`), for replays.
     """
 
     t: np.ndarray
@@ -58,6 +60,7 @@ class Rollout:
     dt: float
     diverged: bool = False
     stop_reason: str | None = None
+    robot: dict[str, Any] = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -152,6 +155,7 @@ class Rollout:
         arrays["dt"] = np.array(self.dt)
         arrays["diverged"] = np.array(self.diverged)
         arrays["stop_reason"] = np.array(self.stop_reason or "")
+        arrays["robot_json"] = np.array(json.dumps(self.robot))
         return write_npz(path, arrays)
 
     @classmethod
@@ -163,6 +167,8 @@ class Rollout:
             kwargs["dt"] = float(data["dt"])
             kwargs["diverged"] = bool(data["diverged"])
             kwargs["stop_reason"] = str(data["stop_reason"]) or None
+            if "robot_json" in data:
+                kwargs["robot"] = json.loads(str(data["robot_json"]))
         return cls(**kwargs)
 
 

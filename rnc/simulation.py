@@ -114,6 +114,7 @@ def simulate(
         t=t_log[:k], lyapunov=lyapunov[:k],
         **{name: values[:k] for name, values in log.items()},
         joint_names=tuple(names), dt=dt, diverged=reason is not None, stop_reason=reason,
+        robot=plant.robot.description(),
     )
 
 

@@ -1,0 +1,168 @@
+"""HTML replays: self-contained, complete, server-free, and really rendered by a browser."""
+
+import base64
+import os
+import re
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import umsgpack
+
+from rnc.__main__ import main
+from rnc.replay import ReplayError, export_html
+from rnc.scenarios import run_scenario
+
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+                  "--use-angle=swiftshader", "--disable-background-networking",
+                  "--disable-component-update", "--no-first-run", "--disable-sync",
+                  "--window-size=800,600"]
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    rollout, plant = run_scenario("small_noise", duration=1.0)
+    return rollout, plant.robot
+
+
+@pytest.fixture(scope="module")
+def page(short_run, tmp_path_factory):
+    rollout, robot = short_run
+    path = tmp_path_factory.mktemp("replay") / "run.html"
+    info = export_html(rollout, path, robot, fps=30)
+    return path, info, robot
+
+
+def commands(html):
+    blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html)
+    return [umsgpack.unpackb(base64.b64decode(blob)) for blob in blobs]
+
+
+def test_page_is_self_contained(page):
+    path, info, _ = page
+    html = path.read_text()
+    assert info.size_bytes == path.stat().st_size < 5e6
+    assert not re.search(r"<script[^>]+src=", html)
+    assert not re.search(r"<link[^>]+href=", html)
+    for command in commands(html):
+        assert "package://" not in repr(command) and "file://" not in repr(command)
+
+
+def test_page_holds_animation_and_every_visual(page):
+    path, info, robot = page
+    decoded = commands(path.read_text())
+    animations = [c for c in decoded if c["type"] == "set_animation"]
+    assert len(animations) == 1
+    tracks = [track for clip in animations[0]["animations"]
+              for track in clip["clip"]["tracks"]]
+    assert tracks and all(len(track["keys"]) == info.frames for track in tracks)
+    assert info.frames == 31  # 1 s at 30 fps, both ends included
+    objects = {c["path"] for c in decoded if c["type"] == "set_object"}
+    for obj in robot.visual_model.geometryObjects:
+        assert f"/meshcat/arm/visuals/{obj.name}" in objects
+        assert f"/meshcat/reference/visuals/{obj.name}" in objects
+    assert "/meshcat/end_effector_path" in objects
+
+
+def _meshcat_children():
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/stat") as handle:
+                ppid = int(handle.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{pid}/cmdline", "rb") as handle:
+                cmdline = handle.read()
+        except OSError:
+            continue
+        if ppid == os.getpid() and b"meshcat" in cmdline:
+            found.append(pid)
+    return found
+
+
+def test_no_server_is_started_even_when_export_fails(short_run, tmp_path, monkeypatch):
+    import meshcat.servers.zmqserver as server
+    import meshcat.visualizer as visualizer
+    from pinocchio.visualize import MeshcatVisualizer
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a meshcat server was started")
+
+    monkeypatch.setattr(server, "start_zmq_server_as_subprocess", refuse)
+    monkeypatch.setattr(visualizer, "start_zmq_server_as_subprocess", refuse)
+    rollout, robot = short_run
+    export_html(rollout, tmp_path / "ok.html", robot)
+    assert _meshcat_children() == []
+
+    def broken(self, *args, **kwargs):
+        raise OSError("mesh unreadable")
+
+    monkeypatch.setattr(MeshcatVisualizer, "loadViewerModel", broken)
+    with pytest.raises(ReplayError, match="mesh unreadable"):
+        export_html(rollout, tmp_path / "bad.html", robot)
+    assert not (tmp_path / "bad.html").exists()
+    assert _meshcat_children() == []
+
+
+def test_missing_meshcat_is_a_clear_error(short_run, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "meshcat", None)
+    rollout, robot = short_run
+    with pytest.raises(ReplayError, match="replays need meshcat"):
+        export_html(rollout, tmp_path / "x.html", robot)
+
+
+def test_cli_keeps_outputs_when_the_export_fails(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "meshcat", None)
+    out = tmp_path / "run"
+    code = main(["run", "--robot", "double_pendulum", "--duration", "0.3", "--out", str(out),
+                 "--quiet", "--no-figures", "--html", str(tmp_path / "run.html")])
+    assert code == 2
+    assert "replays need meshcat" in capsys.readouterr().err
+    assert (out / "summary.json").exists() and (out / "run.npz").exists()
+
+
+def test_replay_command_from_saved_run(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "--robot", "double_pendulum", "--duration", "0.3", "--out", str(out),
+                 "--quiet", "--no-figures"]) == 0
+    assert main(["replay", str(out / "run.npz"), "--html", str(tmp_path / "r.html"),
+                 "--fps", "10"]) == 0
+    assert "MB" in capsys.readouterr().out
+    decoded = commands((tmp_path / "r.html").read_text())
+    assert any(c["type"] == "set_animation" for c in decoded)
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def _screenshot(browser, page_path, budget_ms, tmp_path):
+    shot = tmp_path / f"shot{budget_ms}.png"
+    profile = tmp_path / f"profile{budget_ms}"
+    subprocess.run([browser, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
+                    f"--virtual-time-budget={budget_ms}", f"--screenshot={shot}",
+                    page_path.as_uri()], check=True, capture_output=True, timeout=120)
+    from matplotlib.image import imread
+
+    return imread(shot)[..., :3]
+
+
+@pytest.mark.skipif(_chromium() is None, reason="no Chromium here (.ci/run installs Debian's "
+                    "chromium package)")
+def test_browser_renders_the_arm_and_plays_it(page, tmp_path):
+    path, _, _ = page
+    browser = _chromium()
+    early = _screenshot(browser, path, 300, tmp_path)
+    late = _screenshot(browser, path, 1500, tmp_path)
+    for image in (early, late):
+        # Not blank: the WebGL canvas shows meshcat's gradient and the coloured arm.
+        assert image.std() > 0.05
+        orange = (image[..., 0] > 0.7) & (image[..., 1] > 0.2) & (image[..., 1] < 0.5) & (
+            image[..., 2] < 0.3)
+        yellow = (image[..., 0] > 0.7) & (image[..., 1] > 0.55) & (image[..., 2] < 0.35)
+        assert orange.sum() + yellow.sum() > 50, "no link of the arm is visible"
+    assert np.abs(early - late).mean() > 1e-3, "two animation times show the same image"
