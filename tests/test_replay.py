@@ -166,3 +166,30 @@ def test_browser_renders_the_arm_and_plays_it(page, tmp_path):
         yellow = (image[..., 0] > 0.7) & (image[..., 1] > 0.55) & (image[..., 2] < 0.35)
         assert orange.sum() + yellow.sum() > 50, "no link of the arm is visible"
     assert np.abs(early - late).mean() > 1e-3, "two animation times show the same image"
+
+
+def _still_rollout(robot, duration=10.0, dt=1e-3):
+    """A 10 s log of an arm at rest: replay size depends on frames and meshes, not motion."""
+    from rnc.rollout import Rollout
+
+    steps = int(round(duration / dt)) + 1
+    q = np.tile(robot.neutral(), (steps, 1))
+    zeros = np.zeros_like(q)
+    return Rollout(t=np.arange(steps) * dt, q=q, v=zeros, a=zeros, u=zeros, u_nc=zeros,
+                   disturbance=zeros, lyapunov=np.zeros(steps), q_ref=q, v_ref=zeros,
+                   a_ref=zeros, u_rob=zeros, tau_ref=zeros,
+                   joint_names=tuple(robot.joint_names), dt=dt, robot=robot.description())
+
+
+@pytest.mark.parametrize("name,bound_mb", [("table1", 5.0), ("ur5", 30.0)])
+def test_ten_second_pages_stay_within_size_bounds(name, bound_mb, tmp_path):
+    from rnc.catalog import load_robot
+
+    robot = load_robot(name)
+    info = export_html(_still_rollout(robot), tmp_path / f"{name}.html", fps=30)
+    assert info.frames == 301
+    assert info.size_bytes < bound_mb * 1e6
+    decoded = commands((tmp_path / f"{name}.html").read_text())
+    set_objects = [c for c in decoded if c["type"] == "set_object"]
+    # Each visual is sent once for the arm and once for the ghost, whatever the frame count.
+    assert len(set_objects) == 2 * len(robot.visual_model.geometryObjects) + 1
