@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -11,7 +10,8 @@ import numpy as np
 import pinocchio as pin
 import yourdfpy
 
-from .exceptions import ConfigError, InvalidUrdfError, UnknownNameError, UrdfNotFoundError
+from ._urdf_check import UrdfLimits, check_urdf
+from .exceptions import ConfigError, InvalidUrdfError, UnknownNameError
 
 #: Folder of the URDFs shipped with rnc (the repository's ``robots/``).
 ROBOTS_DIR = Path(__file__).resolve().parents[1] / "robots"
@@ -64,6 +64,7 @@ class Robot:
         package_dirs: Sequence[str | Path] = (),
         gravity: Sequence[float] = STANDARD_GRAVITY,
         lock_joints: Mapping[str, float] | Sequence[str] | None = None,
+        limits: UrdfLimits | None = None,
     ) -> Robot:
         """Load a fixed-base arm from a URDF file.
 
@@ -74,33 +75,34 @@ class Robot:
             lock_joints: joints the controller should not drive (fingers, grippers), locked
                 at the given positions [rad or m] (a list of names locks them at 0), leaving
                 a reduced model.
+            limits: caps on file size, links, DOF and mesh size of the validation gate.
 
         Returns:
             The robot.
 
         Raises:
             UrdfNotFoundError: the file does not exist.
-            InvalidUrdfError: the file is not XML, not a ``<robot>``, is refused by
-                Pinocchio, or has no actuated joint.
+            InvalidUrdfError: the validation gate (``rnc._urdf_check``) found problems
+                (all are listed), Pinocchio refused the file, or it has no actuated joint.
             UnknownNameError: a joint to lock does not exist.
         """
         path = Path(path)
-        if not path.is_file():
-            raise UrdfNotFoundError(f"URDF file not found: {path}")
-        try:
-            root = ET.parse(path).getroot()
-        except ET.ParseError as error:
-            raise InvalidUrdfError(f"{path}: not well-formed XML ({error})") from error
-        if root.tag != "robot":
-            raise InvalidUrdfError(
-                f"{path}: not a URDF: the root element is <{root.tag}>, expected <robot>"
-            )
+        locks = _lock_values(lock_joints)
+        summary = check_urdf(path, package_dirs, limits, locked=list(locks))
+        for name, (leader, multiplier, offset) in summary.mimics.items():
+            # A joint that mimics a locked joint is locked where the mimic puts it.
+            if name not in locks and leader in locks:
+                locks[name] = multiplier * locks[leader] + offset
         try:
             model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as error:
             raise InvalidUrdfError(f"{path}: Pinocchio refused the URDF ({error})") from error
+        if model.njoints - 1 != len(summary.movable_joints):
+            raise InvalidUrdfError(
+                f"{path}: Pinocchio built {model.njoints - 1} joints where the file has "
+                f"{len(summary.movable_joints)} movable ones; refusing a model that differs "
+                "from the file")
         full_model = model
-        locks = _lock_values(lock_joints)
         if locks:
             model = _reduced_model(model, locks)
         if model.nv == 0:
@@ -123,7 +125,7 @@ class Robot:
         robot = cls(
             model,
             _link_inertias(path),
-            name=root.get("name", path.stem),
+            name=summary.name or path.stem,
             urdf_path=path,
             package_dirs=[Path(p) for p in package_dirs],
             locked_joints=locks,

@@ -27,8 +27,11 @@ def test_panda_fingers_are_locked_by_default():
     assert panda.nv == 7
     assert set(panda.locked_joints) == {"panda_finger_joint1", "panda_finger_joint2"}
     assert "panda_finger_joint1" not in panda.joint_names
-    free = load_robot("panda", lock_joints={})
-    assert free.nv == 9
+    with pytest.raises(InvalidUrdfError, match=r"panda_finger_joint2.*mimic"):
+        load_robot("panda", lock_joints={})
+    one = load_robot("panda", lock_joints={"panda_finger_joint1": 0.02})
+    assert one.nv == 7  # the mimic finger follows its locked leader
+    assert one.locked_joints == {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}
 
 
 def test_urdf_with_package_meshes():
@@ -64,7 +67,7 @@ def _urdf(tmp_path, joint_type, extra=""):
 
 
 def test_floating_base_is_refused(tmp_path):
-    with pytest.raises(InvalidUrdfError, match=r"j \(floating\)"):
+    with pytest.raises(InvalidUrdfError, match="type 'floating' is refused"):
         Robot.from_urdf(_urdf(tmp_path, "floating"))
 
 

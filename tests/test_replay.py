@@ -172,7 +172,7 @@ def _still_rollout(robot, duration=10.0, dt=1e-3):
     """A 10 s log of an arm at rest: replay size depends on frames and meshes, not motion."""
     from rnc.rollout import Rollout
 
-    steps = int(round(duration / dt)) + 1
+    steps = round(duration / dt) + 1
     q = np.tile(robot.neutral(), (steps, 1))
     zeros = np.zeros_like(q)
     return Rollout(t=np.arange(steps) * dt, q=q, v=zeros, a=zeros, u=zeros, u_nc=zeros,

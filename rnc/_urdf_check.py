@@ -1,0 +1,433 @@
+"""The validation gate every URDF passes before it reaches Pinocchio.
+
+Pinocchio and yourdfpy accept many broken files silently (dropped inertials, negative
+masses, a link with two parents, recovered truncated XML, entity expansion) or crash on
+others (deep chains recurse in Pinocchio's parser). This module reads the file strictly
+with the standard library, collects every problem it finds, and raises one
+:class:`UrdfValidationError` listing them all, each naming the file, the element and the
+fix. Only a file with no problem is handed to Pinocchio.
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import unquote, urlparse
+
+import numpy as np
+
+from .exceptions import InvalidUrdfError, UrdfNotFoundError
+
+SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
+REFUSED_JOINTS = {
+    "floating": "a floating joint makes a floating base; rnc drives fixed-base arms only",
+    "planar": "planar joints have 3 DOF and 4 coordinates; rnc drives revolute and "
+              "prismatic joints only",
+}
+
+
+@dataclass(frozen=True)
+class UrdfLimits:
+    """Caps that keep a file from exhausting the machine.
+
+    Attributes:
+        max_file_bytes: largest URDF file.
+        max_links: most links (Pinocchio's parser recurses once per link).
+        max_dof: most actuated joints (Pinocchio's data needs about 64 nv^3 bytes).
+        max_mesh_bytes: largest mesh file.
+    """
+
+    max_file_bytes: int = 10_000_000
+    max_links: int = 512
+    max_dof: int = 64
+    max_mesh_bytes: int = 100_000_000
+
+
+class UrdfValidationError(InvalidUrdfError):
+    """A URDF has one or more problems; ``problems`` lists them all."""
+
+    def __init__(self, path: Path, problems: Sequence[str]) -> None:
+        self.path = path
+        self.problems = list(problems)
+        lines = "\n".join(f"  - {p}" for p in self.problems)
+        noun = "problem" if len(self.problems) == 1 else "problems"
+        super().__init__(f"{path}: {len(self.problems)} {noun} in the URDF:\n{lines}")
+
+
+class UrdfTooLargeError(UrdfValidationError):
+    """The file, its chain or its degrees of freedom exceed :class:`UrdfLimits`."""
+
+
+@dataclass
+class UrdfSummary:
+    """What the gate read: enough to cross-check Pinocchio's model."""
+
+    name: str
+    links: list[str] = field(default_factory=list)
+    movable_joints: list[str] = field(default_factory=list)
+    meshes: list[Path] = field(default_factory=list)
+    #: movable mimic joints: name -> (mimicked joint, multiplier, offset)
+    mimics: dict[str, tuple[str, float, float]] = field(default_factory=dict)
+
+
+def check_urdf(
+    path: str | Path,
+    package_dirs: Sequence[str | Path] = (),
+    limits: UrdfLimits | None = None,
+    locked: Sequence[str] = (),
+) -> UrdfSummary:
+    """Validate a URDF file; return what it read, or raise with every problem found.
+
+    Args:
+        path: the URDF.
+        package_dirs: folders that hold ``package://`` packages.
+        limits: the caps.
+        locked: joints the caller will lock; a movable ``<mimic>`` joint is accepted
+            only when it or the joint it mimics is locked.
+
+    Raises:
+        UrdfNotFoundError: no such file.
+        UrdfTooLargeError: the file, its links or its DOF exceed ``limits``.
+        UrdfValidationError: anything else (see the module docstring).
+    """
+    path = Path(path)
+    limits = limits or UrdfLimits()
+    if not path.is_file():
+        raise UrdfNotFoundError(f"URDF file not found: {path}")
+    size = path.stat().st_size
+    if size > limits.max_file_bytes:
+        raise UrdfTooLargeError(path, [
+            f"the file has {size} bytes, more than the cap of {limits.max_file_bytes}; "
+            "raise UrdfLimits.max_file_bytes if it is genuine"])
+    data = path.read_bytes()
+    if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+        raise UrdfValidationError(path, [
+            "the file declares a DOCTYPE or entities, which rnc refuses (they can expand "
+            "without bound and Pinocchio and yourdfpy read them differently); remove them"])
+    try:
+        root = ET.fromstring(data)
+    except ET.ParseError as error:
+        raise UrdfValidationError(path, [
+            f"not well-formed XML ({error}); the file may be truncated"]) from None
+    if root.tag != "robot":
+        raise UrdfValidationError(path, [
+            f"not a URDF: the root element is <{root.tag}>, expected <robot>"])
+    checker = _Checker(path, [Path(p) for p in package_dirs], limits, set(locked))
+    return checker.run(root)
+
+
+class _Checker:
+    def __init__(self, path: Path, package_dirs: list[Path], limits: UrdfLimits,
+                 locked: set[str]) -> None:
+        self.path = path
+        self.locked = locked
+        self.package_dirs = package_dirs
+        self.limits = limits
+        self.problems: list[str] = []
+        self.roots = [os.path.realpath(path.parent)] + [
+            os.path.realpath(p) for p in package_dirs]
+
+    def problem(self, text: str) -> None:
+        self.problems.append(text)
+
+    def run(self, root: ET.Element) -> UrdfSummary:
+        summary = UrdfSummary(name=root.get("name", ""))
+        if not summary.name:
+            self.problem("<robot> has no name attribute; add name=\"...\"")
+        links = root.findall("link")
+        joints = root.findall("joint")
+        if len(links) > self.limits.max_links:
+            raise UrdfTooLargeError(self.path, [
+                f"{len(links)} links, more than the cap of {self.limits.max_links} (deep "
+                "chains crash Pinocchio's recursive parser); raise UrdfLimits.max_links "
+                "if the arm is genuine"])
+        link_names = self._names(links, "link")
+        joint_names = self._names(joints, "joint")
+        summary.links = link_names
+        parent_of: dict[str, str] = {}
+        joint_of: dict[str, ET.Element] = {}
+        for joint, name in zip(joints, joint_names, strict=True):
+            self._joint(joint, name, set(link_names), parent_of, joint_of, summary)
+        movable = [n for j, n in zip(joints, joint_names, strict=True)
+                   if j.get("type") in ("revolute", "continuous", "prismatic")]
+        summary.movable_joints = movable
+        if len(movable) > self.limits.max_dof:
+            raise UrdfTooLargeError(self.path, [
+                f"{len(movable)} actuated joints, more than the cap of "
+                f"{self.limits.max_dof}; raise UrdfLimits.max_dof if the arm is genuine"])
+        self._topology(link_names, parent_of)
+        by_name = dict(zip(link_names, links, strict=True))
+        for name, link in by_name.items():
+            self._inertial(link, name)
+            for tag in ("visual", "collision"):
+                for element in link.findall(tag):
+                    self._geometry(element, f"link {name!r} <{tag}>", summary)
+        self._mass_on_movable(joint_of, parent_of, by_name)
+        if self.problems:
+            raise UrdfValidationError(self.path, self.problems)
+        return summary
+
+    # --- helpers -------------------------------------------------------------------------
+
+    def _names(self, elements: list[ET.Element], kind: str) -> list[str]:
+        names, seen = [], set()
+        for i, element in enumerate(elements):
+            name = element.get("name")
+            if not name:
+                self.problem(f"{kind} #{i + 1} has no name; give every <{kind}> a name")
+                name = f"<unnamed {kind} #{i + 1}>"
+            elif name in seen:
+                self.problem(f"{kind} {name!r} is defined twice; rename one")
+            seen.add(name)
+            names.append(name)
+        return names
+
+    def _numbers(self, text: str | None, count: int, where: str,
+                 default: Sequence[float] | None = None) -> np.ndarray | None:
+        if text is None:
+            if default is None:
+                self.problem(f"{where} is missing")
+                return None
+            return np.asarray(default, dtype=float)
+        parts = text.split()
+        try:
+            values = np.array([float(p) for p in parts])
+        except ValueError:
+            self.problem(f"{where} = {text!r} is not {count} number(s)")
+            return None
+        if values.size != count:
+            self.problem(f"{where} = {text!r} has {values.size} value(s), expected {count}")
+            return None
+        if not np.all(np.isfinite(values)):
+            self.problem(f"{where} = {text!r} is not finite; use finite numbers")
+            return None
+        return values
+
+    def _origin(self, element: ET.Element, where: str) -> None:
+        origin = element.find("origin")
+        if origin is not None:
+            self._numbers(origin.get("xyz"), 3, f"{where} <origin xyz>", (0, 0, 0))
+            self._numbers(origin.get("rpy"), 3, f"{where} <origin rpy>", (0, 0, 0))
+
+    def _joint(self, joint: ET.Element, name: str, links: set[str],
+               parent_of: dict[str, str], joint_of: dict[str, ET.Element],
+               summary: UrdfSummary) -> None:
+        where = f"joint {name!r}"
+        kind = joint.get("type")
+        if kind in REFUSED_JOINTS:
+            self.problem(f"{where}: type {kind!r} is refused: {REFUSED_JOINTS[kind]}")
+        elif kind not in SUPPORTED_JOINTS:
+            self.problem(f"{where}: unknown type {kind!r}; valid types: "
+                         + ", ".join(SUPPORTED_JOINTS))
+        mimic = joint.find("mimic")
+        if mimic is not None and kind != "fixed" and not (
+                name in self.locked or mimic.get("joint") in self.locked):
+            self.problem(f"{where}: <mimic> is refused: a mimic joint is not driven "
+                         "independently; lock it (or the joint it mimics) or remove <mimic>")
+        elif mimic is not None and kind != "fixed":
+            multiplier = self._numbers(mimic.get("multiplier"), 1, f"{where} <mimic multiplier>",
+                                       (1,))
+            offset = self._numbers(mimic.get("offset"), 1, f"{where} <mimic offset>", (0,))
+            if multiplier is not None and offset is not None:
+                summary.mimics[name] = (mimic.get("joint", ""), multiplier[0], offset[0])
+        parent = joint.find("parent")
+        child = joint.find("child")
+        parent_name = parent.get("link") if parent is not None else None
+        child_name = child.get("link") if child is not None else None
+        for role, link in (("parent", parent_name), ("child", child_name)):
+            if link is None:
+                self.problem(f"{where}: no <{role} link=...>")
+            elif link not in links:
+                self.problem(f"{where}: {role} link {link!r} does not exist")
+        if child_name is not None and parent_name is not None:
+            if child_name in parent_of:
+                self.problem(f"link {child_name!r} has two parents ({parent_of[child_name]!r} "
+                             f"and {parent_name!r}); a URDF is a tree: remove one joint")
+            else:
+                parent_of[child_name] = parent_name
+                joint_of[child_name] = joint
+        self._origin(joint, where)
+        if kind in ("revolute", "continuous", "prismatic"):
+            axis = joint.find("axis")
+            values = self._numbers(axis.get("xyz") if axis is not None else None, 3,
+                                   f"{where} <axis xyz>", (1, 0, 0))
+            if values is not None and np.linalg.norm(values) < 1e-9:
+                self.problem(f"{where}: the axis {tuple(values)} is zero; give a non-zero "
+                             "direction")
+        if kind in ("revolute", "prismatic"):
+            limit = joint.find("limit")
+            if limit is None:
+                self.problem(f"{where}: a {kind} joint needs <limit lower upper effort "
+                             "velocity>")
+            else:
+                lower = self._numbers(limit.get("lower"), 1, f"{where} <limit lower>", (0,))
+                upper = self._numbers(limit.get("upper"), 1, f"{where} <limit upper>", (0,))
+                for attribute in ("effort", "velocity"):
+                    value = self._numbers(limit.get(attribute), 1,
+                                          f"{where} <limit {attribute}>")
+                    if value is not None and value[0] < 0:
+                        self.problem(f"{where}: <limit {attribute}> is negative")
+                # lower = upper = 0 is how some files say "no position limit".
+                unlimited = lower is not None and upper is not None and lower[0] == upper[0] == 0
+                if lower is not None and upper is not None and not (
+                        lower[0] < upper[0] or unlimited):
+                    self.problem(f"{where}: limit lower {lower[0]} is not below upper "
+                                 f"{upper[0]}; use lower < upper")
+        dynamics = joint.find("dynamics")
+        if dynamics is not None:
+            for attribute in ("damping", "friction"):
+                if dynamics.get(attribute) is not None:
+                    self._numbers(dynamics.get(attribute), 1,
+                                  f"{where} <dynamics {attribute}>")
+
+    def _topology(self, links: list[str], parent_of: dict[str, str]) -> None:
+        roots = [name for name in links if name not in parent_of]
+        if len(roots) != 1:
+            self.problem(f"{len(roots)} root links ({', '.join(map(repr, roots[:5]))}"
+                         f"{', ...' if len(roots) > 5 else ''}); a URDF has exactly one link "
+                         "without a parent joint")
+        for start in links:
+            seen = {start}
+            link = start
+            while link in parent_of:
+                link = parent_of[link]
+                if link in seen:
+                    self.problem(f"the joints form a cycle through link {start!r}; a URDF is "
+                                 "a tree")
+                    return
+                seen.add(link)
+
+    def _inertial(self, link: ET.Element, name: str) -> None:
+        inertial = link.find("inertial")
+        if inertial is None:
+            return
+        where = f"link {name!r} <inertial>"
+        self._origin(inertial, where)
+        mass_element = inertial.find("mass")
+        mass = self._numbers(mass_element.get("value") if mass_element is not None else None,
+                             1, f"{where} <mass value>")
+        if mass is not None and mass[0] < 0:
+            self.problem(f"{where}: mass {mass[0]} kg is negative; masses are >= 0")
+        element = inertial.find("inertia")
+        if element is None:
+            self.problem(f"{where}: no <inertia>; add ixx iyy izz (and ixy ixz iyz)")
+            return
+        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        values = {}
+        for key in keys:
+            number = self._numbers(element.get(key), 1, f"{where} <inertia {key}>", (0,))
+            if number is None:
+                return
+            values[key] = number[0]
+        tensor = np.array([[values["ixx"], values["ixy"], values["ixz"]],
+                           [values["ixy"], values["iyy"], values["iyz"]],
+                           [values["ixz"], values["iyz"], values["izz"]]])
+        if mass is None or mass[0] < 0:
+            return
+        if mass[0] == 0:
+            if tensor.any():
+                self.problem(f"{where}: zero mass with a non-zero inertia; give the mass, "
+                             "or zero the inertia for a massless frame")
+            return
+        principal = np.linalg.eigvalsh(tensor)
+        scale = max(float(np.abs(principal).max()), 1e-300)
+        # Point masses and thin rods (zero principal moments) are idealised but physical.
+        if principal.min() < -1e-12 * scale:
+            self.problem(f"{where}: the inertia tensor has a negative principal moment "
+                         f"({_fmt(principal)} kg m^2); an inertia is positive semi-definite")
+        elif principal[0] + principal[1] < principal[2] * (1 - 1e-6):
+            self.problem(f"{where}: the principal moments {_fmt(principal)} kg m^2 break the "
+                         "triangle inequality (I1 + I2 >= I3): no rigid body has them; check "
+                         "whether second moments were given instead of inertias")
+
+    def _mass_on_movable(self, joint_of: dict[str, ET.Element], parent_of: dict[str, str],
+                         links: dict[str, ET.Element]) -> None:
+        children: dict[str, list[str]] = {}
+        for child, parent in parent_of.items():
+            children.setdefault(parent, []).append(child)
+
+        def mass(link: str, depth: int = 0) -> float:
+            inertial = links[link].find("inertial")
+            element = inertial.find("mass") if inertial is not None else None
+            own = 0.0
+            if element is not None:
+                try:
+                    own = max(float(element.get("value", "0")), 0.0)
+                except ValueError:
+                    own = 0.0
+            if depth > len(links):
+                return own
+            return own + sum(mass(c, depth + 1) for c in children.get(link, ()))
+
+        for child, joint in joint_of.items():
+            if joint.get("type") != "fixed" and child in links and not mass(child) > 0:
+                self.problem(f"joint {joint.get('name')!r} moves no mass (link {child!r} and "
+                             "everything below it are massless): its inertia would be "
+                             "singular; give the link an <inertial>")
+
+    def _geometry(self, element: ET.Element, where: str, summary: UrdfSummary) -> None:
+        self._origin(element, where)
+        geometry = element.find("geometry")
+        if geometry is None:
+            self.problem(f"{where}: no <geometry>")
+            return
+        mesh = geometry.find("mesh")
+        if mesh is None:
+            return
+        filename = mesh.get("filename")
+        if not filename:
+            self.problem(f"{where}: <mesh> has no filename")
+            return
+        if mesh.get("scale") is not None:
+            self._numbers(mesh.get("scale"), 3, f"{where} <mesh scale>")
+        resolved = self._mesh_path(filename, where)
+        if resolved is None:
+            return
+        if not resolved.is_file():
+            self.problem(f"{where}: mesh {filename!r} not found (looked at {resolved})")
+            return
+        size = resolved.stat().st_size
+        if size > self.limits.max_mesh_bytes:
+            self.problem(f"{where}: mesh {filename!r} has {size} bytes, more than the cap "
+                         f"of {self.limits.max_mesh_bytes}")
+        summary.meshes.append(resolved)
+
+    def _mesh_path(self, filename: str, where: str) -> Path | None:
+        url = urlparse(filename)
+        if url.scheme == "package":
+            package, rest = url.netloc, unquote(url.path).lstrip("/")
+            candidates = [Path(d) / package / rest for d in self.package_dirs]
+            found = next((c for c in candidates if c.exists()), None)
+            if found is None:
+                where_looked = ", ".join(str(d) for d in self.package_dirs) or "nowhere: "\
+                    "no package_dirs given"
+                self.problem(f"{where}: mesh {filename!r}: package {package!r} not found "
+                             f"(looked in {where_looked}); pass its parent folder in "
+                             "package_dirs")
+                return None
+            target = found
+        elif url.scheme == "file":
+            target = Path(unquote(url.path))
+        elif url.scheme == "":
+            target = Path(filename)
+            if not target.is_absolute():
+                target = self.path.parent / target
+        else:
+            self.problem(f"{where}: mesh {filename!r}: scheme {url.scheme!r} is not "
+                         "supported; use a relative path or package://")
+            return None
+        real = os.path.realpath(target)
+        if not any(real == r or real.startswith(r + os.sep) for r in self.roots):
+            self.problem(f"{where}: mesh {filename!r} resolves to {real}, outside the URDF's "
+                         "folder and the package folders; move the mesh there or add its "
+                         "package folder to package_dirs")
+            return None
+        return Path(real)
+
+
+def _fmt(values: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.4g}" for v in values) + ")"
+
