@@ -139,6 +139,9 @@ class _Checker:
             self.problem("<robot> has no name attribute; add name=\"...\"")
         links = root.findall("link")
         joints = root.findall("joint")
+        if not links:
+            self.problem("the robot has no <link>; a URDF needs at least a base link and "
+                         "one moving link")
         if len(links) > self.limits.max_links:
             raise UrdfTooLargeError(self.path, [
                 f"{len(links)} links, more than the cap of {self.limits.max_links} (deep "
@@ -255,7 +258,7 @@ class _Checker:
             values = self._numbers(axis.get("xyz") if axis is not None else None, 3,
                                    f"{where} <axis xyz>", (1, 0, 0))
             if values is not None and np.linalg.norm(values) < 1e-9:
-                self.problem(f"{where}: the axis {tuple(values)} is zero; give a non-zero "
+                self.problem(f"{where}: the axis {_fmt(values)} is zero; give a non-zero "
                              "direction")
         if kind in ("revolute", "prismatic"):
             limit = joint.find("limit")
@@ -285,7 +288,7 @@ class _Checker:
 
     def _topology(self, links: list[str], parent_of: dict[str, str]) -> None:
         roots = [name for name in links if name not in parent_of]
-        if len(roots) != 1:
+        if links and len(roots) != 1:
             self.problem(f"{len(roots)} root links ({', '.join(map(repr, roots[:5]))}"
                          f"{', ...' if len(roots) > 5 else ''}); a URDF has exactly one link "
                          "without a parent joint")
@@ -350,6 +353,8 @@ class _Checker:
             children.setdefault(parent, []).append(child)
 
         def mass(link: str, depth: int = 0) -> float:
+            if link not in links:
+                return 0.0
             inertial = links[link].find("inertial")
             element = inertial.find("mass") if inertial is not None else None
             own = 0.0
@@ -399,8 +404,8 @@ class _Checker:
         url = urlparse(filename)
         if url.scheme == "package":
             package, rest = url.netloc, unquote(url.path).lstrip("/")
-            candidates = [Path(d) / package / rest for d in self.package_dirs]
-            found = next((c for c in candidates if c.exists()), None)
+            found = next((Path(d) / package / rest for d in self.package_dirs
+                          if (Path(d) / package).is_dir()), None)
             if found is None:
                 where_looked = ", ".join(str(d) for d in self.package_dirs) or "nowhere: "\
                     "no package_dirs given"
