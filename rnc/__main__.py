@@ -149,6 +149,8 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--no-figures", action="store_true")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--checkpoint-every", type=float, default=5.0, metavar="S",
+                        help="write partial results every S seconds of wall time")
 
 
 def _float_list(text: str) -> tuple[float, ...]:
@@ -212,23 +214,36 @@ def run_robots(args: argparse.Namespace) -> int:
 
 def run_run(args: argparse.Namespace) -> int:
     """``rnc run``: one controller, one arm; summary.json, run.npz, run.png."""
-    from ._io import write_figure, write_json
-    from .runs import execute
+    from ._signals import exit_status, sigterm_as_interrupt
+    from .runs import RunResult, execute
 
     robot = _robot_from_args(args)
-    result = execute(robot, _spec_from_args(args, args.controller), progress=not args.quiet)
     out: Path = args.out
-    result.rollout.save(out / "run.npz")
-    write_json(out / "summary.json", result.summary)
-    if not args.no_figures:
+
+    def save(result: RunResult) -> None:
+        from ._io import write_json
+
+        result.rollout.save(out / "run.npz")
+        write_json(out / "summary.json", result.summary)
+
+    with sigterm_as_interrupt():
+        result = execute(robot, _spec_from_args(args, args.controller),
+                         progress=not args.quiet, checkpoint=save,
+                         checkpoint_every=args.checkpoint_every)
+    save(result)
+    rollout = result.rollout
+    if rollout.interrupted:
+        print(f"error: {rollout.stop_reason}; partial results in {out}", file=sys.stderr)
+        return exit_status(rollout.stop_reason)
+    if not args.no_figures and len(rollout.t):
+        from ._io import write_figure
         from .plots import plot_rollout
 
-        write_figure(out / "run.png",
-                     plot_rollout(result.rollout, f"{robot.name}: {args.controller}"))
+        write_figure(out / "run.png", plot_rollout(rollout, f"{robot.name}: {args.controller}"))
     print(_run_line(args.controller, result.summary))
     print(f"wrote {out}/summary.json, run.npz" + ("" if args.no_figures else ", run.png"))
     if args.html:
-        _export(result.rollout, robot, args.html, args.fps, f"{robot.name} {args.controller}")
+        _export(rollout, robot, args.html, args.fps, f"{robot.name} {args.controller}")
     return 0
 
 
@@ -304,6 +319,8 @@ def _compare_row(name: str, summary: dict[str, Any]) -> dict[str, Any]:
 
 def _run_line(controller: str, s: dict[str, Any]) -> str:
     status = "DIVERGED: " + s["stop_reason"] if s["diverged"] else "converged"
+    if not s["steps"]:
+        return f"{s['robot']} {controller} ({status}): no step completed"
     settling = s["settling_time_s"]
     return (f"{s['robot']} {controller} ({status}): max final error "
             f"{max(s['final_error_rad']):.2e} rad, settling "
@@ -316,6 +333,7 @@ def run_paper(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ._io import write_figure, write_json
+    from ._signals import exit_status, sigterm_as_interrupt
     from .robot import Robot
     from .scenarios import PAPER_Q0, PAPER_QREF, SCENARIOS, get_scenario, run_scenario
 
@@ -332,12 +350,14 @@ def run_paper(args: argparse.Namespace) -> int:
         "q0_rad": list(PAPER_Q0), "q_ref_rad": list(PAPER_QREF),
         "neural": _jsonable(asdict(neural)),
     }
+    interrupted = None
     for scenario in scenarios:
         start = time.perf_counter()
-        rollout, plant = run_scenario(
-            scenario, robot=robot, neural=neural, duration=args.duration, dt=args.dt,
-            seed=args.seed, substeps=args.substeps, integrator=args.integrator,
-            progress=not args.quiet)
+        with sigterm_as_interrupt():
+            rollout, plant = run_scenario(
+                scenario, robot=robot, neural=neural, duration=args.duration, dt=args.dt,
+                seed=args.seed, substeps=args.substeps, integrator=args.integrator,
+                progress=not args.quiet)
         summary = rollout.summary()
         summary["gravity_torque_at_reference"] = plant.gravity_torque(
             np.asarray(PAPER_QREF)).tolist()
@@ -347,12 +367,19 @@ def run_paper(args: argparse.Namespace) -> int:
         results[scenario.name] = summary
         rollouts[scenario.name] = rollout
         rollout.save(out / f"{scenario.name}.npz")
+        if rollout.interrupted:
+            interrupted = rollout.stop_reason
+            break
         if not args.no_figures:
             from .plots import plot_rollout
 
             write_figure(out / f"{scenario.name}.png",
                          plot_rollout(rollout, f"{scenario.name}: {scenario.description}"))
-    write_json(out / "summary.json", {"scenarios": results, "config": config})
+    write_json(out / "summary.json", {"scenarios": results, "config": config,
+                                      "partial": interrupted is not None})
+    if interrupted is not None:
+        print(f"error: {interrupted}; partial results in {out}", file=sys.stderr)
+        return exit_status(interrupted)
     if not args.no_figures:
         from .plots import plot_paper
 

@@ -38,7 +38,8 @@ class Rollout:
             payload in force at each step [N m].
         joint_names: names of the joints, in column order.
         dt: control period [s].
-        diverged: the run stopped early (see ``stop_reason``).
+        diverged: the run diverged and stopped early (see ``stop_reason``).
+        interrupted: the run was interrupted (Ctrl-C, SIGTERM) and stopped early.
         stop_reason: why it stopped early, or None.
         robot: how to load the robot again (:meth:`Robot.description`), for replays.
     """
@@ -59,6 +60,7 @@ class Rollout:
     joint_names: tuple[str, ...]
     dt: float
     diverged: bool = False
+    interrupted: bool = False
     stop_reason: str | None = None
     robot: dict[str, Any] = field(default_factory=dict)
 
@@ -66,6 +68,12 @@ class Rollout:
     def duration(self) -> float:
         """Time of the last logged step [s]."""
         return float(self.t[-1]) if len(self.t) else 0.0
+
+    @property
+    def status(self) -> str:
+        """``completed``, ``diverged`` or ``interrupted``."""
+        return "diverged" if self.diverged else "interrupted" if self.interrupted else \
+            "completed"
 
     @property
     def error(self) -> np.ndarray:
@@ -125,7 +133,12 @@ class Rollout:
         """The run's metrics as plain JSON-ready values."""
         increases = self.lyapunov_increases()
         settling = self.settling_time()
+        if len(self.t) == 0:
+            return {"status": self.status, "partial": True, "diverged": self.diverged,
+                    "stop_reason": self.stop_reason, "steps": 0}
         return {
+            "status": self.status,
+            "partial": self.status != "completed",
             "diverged": self.diverged,
             "stop_reason": self.stop_reason,
             "duration_s": self.duration,
@@ -154,6 +167,7 @@ class Rollout:
         arrays["joint_names"] = np.array(self.joint_names)
         arrays["dt"] = np.array(self.dt)
         arrays["diverged"] = np.array(self.diverged)
+        arrays["interrupted"] = np.array(self.interrupted)
         arrays["stop_reason"] = np.array(self.stop_reason or "")
         arrays["robot_json"] = np.array(json.dumps(self.robot))
         return write_npz(path, arrays)
@@ -166,6 +180,7 @@ class Rollout:
             kwargs["joint_names"] = tuple(str(s) for s in data["joint_names"])
             kwargs["dt"] = float(data["dt"])
             kwargs["diverged"] = bool(data["diverged"])
+            kwargs["interrupted"] = bool(data["interrupted"]) if "interrupted" in data else False
             kwargs["stop_reason"] = str(data["stop_reason"]) or None
             if "robot_json" in data:
                 kwargs["robot"] = json.loads(str(data["robot_json"]))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -155,8 +155,13 @@ def make_controller(spec: RunSpec, robot: Robot, design: GainDesign,
     return ComputedTorqueController(robot, wn * wn, 2.0 * wn, spec.mass_scale)
 
 
-def execute(robot: Robot, spec: RunSpec, *, progress: bool = False) -> RunResult:
+def execute(robot: Robot, spec: RunSpec, *, progress: bool = False,
+            checkpoint: Callable[[RunResult], None] | None = None,
+            checkpoint_every: float = 5.0) -> RunResult:
     """Run ``spec`` on ``robot`` and summarise it.
+
+    ``checkpoint``, if given, receives the partial result every ``checkpoint_every``
+    seconds of wall time (its summary says ``"status": "running"``).
 
     Raises:
         ConfigError: q0 or q_ref has the wrong length.
@@ -172,20 +177,34 @@ def execute(robot: Robot, spec: RunSpec, *, progress: bool = False) -> RunResult
     controller = make_controller(spec, robot, design, weight_seed)
     plant = Plant(robot, plant_config, q0=q0)
     start = time.perf_counter()
-    rollout = simulate(plant, controller, reference,
-                       SimulationConfig(duration=spec.duration, progress=progress,
-                                        label=f"{robot.name} {spec.controller}"))
-    summary = rollout.summary()
-    summary.update(
-        gravity_torque_at_reference=plant.gravity_torque(reference(spec.duration)[0]).tolist(),
-        wall_time_s=time.perf_counter() - start,
+    context = dict(
         robot=robot.name, joints=robot.joint_names, locked_joints=robot.locked_joints,
         controller=spec.controller, reference=spec.reference, q0_rad=q0.tolist(),
         q_ref_rad=q_ref.tolist(), gains=design.summary(), noise=spec.noise,
-        mass_scale=spec.mass_scale, seed=spec.seed,
-        torque_comparison=rollout.torque_comparison(1.0),
-    )
-    return RunResult(rollout, plant, design, summary)
+        mass_scale=spec.mass_scale, seed=spec.seed)
+
+    def result(rollout: Rollout) -> RunResult:
+        summary = rollout.summary()
+        summary.update(context, wall_time_s=time.perf_counter() - start)
+        if len(rollout.t):
+            summary.update(
+                gravity_torque_at_reference=plant.gravity_torque(
+                    reference(spec.duration)[0]).tolist(),
+                torque_comparison=rollout.torque_comparison(1.0))
+        return RunResult(rollout, plant, design, summary)
+
+    def on_checkpoint(rollout: Rollout) -> None:
+        if checkpoint is not None:
+            partial = result(rollout)
+            partial.summary.update(status="running", partial=True)
+            checkpoint(partial)
+
+    rollout = simulate(plant, controller, reference,
+                       SimulationConfig(duration=spec.duration, progress=progress,
+                                        label=f"{robot.name} {spec.controller}",
+                                        checkpoint_every=checkpoint_every),
+                       checkpoint=on_checkpoint if checkpoint is not None else None)
+    return result(rollout)
 
 
 def _safe_limits(robot: Robot) -> tuple[np.ndarray, np.ndarray]:

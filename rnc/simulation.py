@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,6 +30,7 @@ class SimulationConfig:
         max_torque: |U| beyond this stops the run as diverged [N m].
         progress: show a progress bar on standard error.
         label: text in front of the progress bar.
+        checkpoint_every: wall time between two checkpoints [s].
     """
 
     duration: float = 10.0
@@ -36,9 +39,11 @@ class SimulationConfig:
     max_torque: float = 1e6
     progress: bool = False
     label: str = "simulating"
+    checkpoint_every: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in ("duration", "max_position", "max_velocity", "max_torque"):
+        for name in ("duration", "max_position", "max_velocity", "max_torque",
+                     "checkpoint_every"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0.0):
                 raise ConfigError(f"{name} must be > 0, got {value}")
@@ -49,12 +54,22 @@ def simulate(
     controller: Controller,
     reference: Reference,
     config: SimulationConfig | None = None,
+    checkpoint: Callable[[Rollout], None] | None = None,
 ) -> Rollout:
     """Run ``controller`` against ``plant`` from the plant's current state.
 
     The controller receives only the time, the measured state and the reference. A run
     whose state or torque turns non-finite or leaves the bounds of ``config`` stops there:
-    the rollout keeps every step logged so far and says when and why.
+    the rollout keeps every step logged so far and says when and why. So does a run
+    interrupted by KeyboardInterrupt (Ctrl-C, or SIGTERM turned into one by the CLI).
+
+    Args:
+        plant: the simulated arm, in its initial state.
+        controller: the controller.
+        reference: the desired motion.
+        config: duration, bounds, progress.
+        checkpoint: called with the rollout so far every ``config.checkpoint_every``
+            seconds of wall time, so that a caller can save partial results.
 
     Returns:
         The rollout, one row per control step.
@@ -72,8 +87,20 @@ def simulate(
     lyapunov = np.full(steps, np.nan)
     names = plant.robot.joint_names
     reason: str | None = None
+    status = "completed"
+    logged = 0  # rows complete; a row is counted only once all of it is written
+
+    def snapshot() -> Rollout:
+        return Rollout(
+            t=t_log[:logged].copy(), lyapunov=lyapunov[:logged].copy(),
+            **{name: values[:logged].copy() for name, values in log.items()},
+            joint_names=tuple(names), dt=dt, diverged=status == "diverged",
+            interrupted=status == "interrupted", stop_reason=reason,
+            robot=plant.robot.description(),
+        )
+
     bar = _progress_bar(steps, config)
-    k = 0
+    last_checkpoint = time.monotonic()
     try:
         for k in range(steps):
             t = plant.t
@@ -82,10 +109,11 @@ def simulate(
             try:
                 u = np.asarray(controller.step(t, q, v, q_ref, v_ref, a_ref), dtype=float)
             except (RncError, ArithmeticError, np.linalg.LinAlgError) as error:
-                reason = f"controller failed at t = {t:.4f} s: {error}"
+                reason, status = f"controller failed at t = {t:.4f} s: {error}", "diverged"
                 break
             reason = _check(u, config.max_torque, "torque U", names, t)
             if reason:
+                status = "diverged"
                 break
             plant.step(u)
             a = plant.last_acceleration
@@ -98,24 +126,26 @@ def simulate(
             log["u_rob"][k] = plant.inverse_dynamics(q, v, a) - plant.last_disturbance
             log["tau_ref"][k] = plant.inverse_dynamics(q_ref, v_ref, a_ref)
             lyapunov[k] = controller.lyapunov
+            logged = k + 1
             reason = (_check(plant.q, config.max_position, "position q", names, plant.t)
                       or _check(plant.v, config.max_velocity, "velocity v", names, plant.t))
             if reason:
-                k += 1
+                status = "diverged"
                 break
-            if bar is not None and k % 100 == 0:
-                bar.update(min(100, steps - bar.n))
-        else:
-            k = steps
+            if k % 256 == 0:
+                if bar is not None:
+                    bar.update(logged - bar.n)
+                if checkpoint is not None and (
+                        time.monotonic() - last_checkpoint >= config.checkpoint_every):
+                    checkpoint(snapshot())
+                    last_checkpoint = time.monotonic()
+    except KeyboardInterrupt as interrupt:
+        status = "interrupted"
+        reason = f"interrupted ({interrupt or 'Ctrl-C'}) at t = {plant.t:.4f} s"
     finally:
         if bar is not None:
             bar.close()
-    return Rollout(
-        t=t_log[:k], lyapunov=lyapunov[:k],
-        **{name: values[:k] for name, values in log.items()},
-        joint_names=tuple(names), dt=dt, diverged=reason is not None, stop_reason=reason,
-        robot=plant.robot.description(),
-    )
+    return snapshot()
 
 
 def _check(values: np.ndarray, bound: float, what: str, names: list[str],

@@ -113,3 +113,42 @@ def test_run_user_errors(tmp_path, capsys, argv, message):
     assert main(["run", *argv, "--out", str(tmp_path), "--quiet", "--duration", "0.1"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and message in err
+
+
+def test_sigterm_midway_leaves_partial_results(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "killed"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "rnc", "run", "--robot", "panda", "--duration", "120",
+         "--out", str(out), "--quiet", "--no-figures", "--checkpoint-every", "0.3"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (out / "summary.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert (out / "summary.json").exists(), "no checkpoint was written"
+    time.sleep(0.5)
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 128 + signal.SIGTERM
+    assert "interrupted (SIGTERM)" in err and "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["partial"] is True and summary["status"] == "interrupted"
+    assert "SIGTERM" in summary["stop_reason"]
+    rollout = Rollout.load(out / "run.npz")
+    assert rollout.interrupted and 0 < len(rollout.t) < 120_001
+    assert np.all(np.isfinite(rollout.q))
+    assert summary["steps"] == len(rollout.t)
+
+
+def test_diverged_run_writes_a_summary_saying_so(tmp_path):
+    out = tmp_path / "diverged"
+    assert main(["run", "--robot", "table1", "--gains", "paper", "--duration", "2",
+                 "--out", str(out), "--quiet", "--no-figures", "--dt", "0.02"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["diverged"] is True and summary["partial"] is True
+    assert "at t =" in summary["stop_reason"]
+    assert Rollout.load(out / "run.npz").diverged
