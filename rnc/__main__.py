@@ -9,7 +9,7 @@ import traceback
 from collections.abc import Sequence
 from dataclasses import asdict, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from .exceptions import RncError
 
@@ -61,10 +61,16 @@ def _neural_config(args: argparse.Namespace) -> Any:
     return NeuralConfig.literal(**overrides) if args.literal else NeuralConfig(**overrides)
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one ``error:`` line (exit status 2), like every other user error."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USER_ERROR, f"error: {message} (see '{self.prog} --help')\n")
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     """The parser of the ``rnc`` command."""
-    parser = argparse.ArgumentParser(
-        prog="rnc", description="Robust neural control for robot arms.")
+    parser = _Parser(prog="rnc", description="Robust neural control for robot arms.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 

@@ -105,6 +105,10 @@ class Plant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.model.nv,):
             raise ConfigError(f"tau must have shape ({self.model.nv},), got {tau.shape}")
+        if not np.all(np.isfinite(tau)):
+            bad = [n for n, x in zip(self.robot.joint_names, tau, strict=True)
+                   if not np.isfinite(x)]
+            raise ConfigError(f"tau must be finite; non-finite for joints {bad}")
         while self._pending and self._pending[0].time <= self.t + 1e-9 * self.config.dt:
             change = self._pending.pop(0)
             self.robot.set_link_mass(change.link, change.mass)

@@ -152,3 +152,29 @@ def test_diverged_run_writes_a_summary_saying_so(tmp_path):
     assert summary["diverged"] is True and summary["partial"] is True
     assert "at t =" in summary["stop_reason"]
     assert Rollout.load(out / "run.npz").diverged
+
+
+@pytest.mark.parametrize("argv", [["run", "--robot"], ["paper", "--dt", "fast"], ["nope"],
+                                  ["run", "--robot", "ur5"]])
+def test_usage_errors_are_one_error_line(argv, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
+
+
+def test_internal_errors_exit_1_with_a_short_report(tmp_path, capsys, monkeypatch):
+    import rnc.runs
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("simulated bug")
+
+    monkeypatch.setattr(rnc.runs, "execute", boom)
+    assert main(["run", "--robot", "table1", "--out", str(tmp_path), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("internal error: RuntimeError: simulated bug")
+    assert "Traceback" not in err
+    assert main(["--debug", "run", "--robot", "table1", "--out", str(tmp_path),
+                 "--quiet"]) == 1
+    assert "Traceback" in capsys.readouterr().err

@@ -166,3 +166,11 @@ def test_controller_is_blind_to_the_model():
                                   "rnc.controllers.controller", "rnc.controllers.neural",
                                   "rnc.controllers._gains"}, result["rnc"]
     assert len(result["u"]) == 3
+
+
+def test_step_inputs_are_checked():
+    ctrl = NeuralController(3)
+    with pytest.raises(ConfigError, match="q must have 3 values"):
+        ctrl.step(0.0, np.zeros(2), np.zeros(3), np.zeros(3), np.zeros(3))
+    with pytest.raises(ConfigError, match="v must be finite"):
+        ctrl.step(0.0, np.zeros(3), np.array([0.0, np.nan, 0.0]), np.zeros(3), np.zeros(3))

@@ -61,6 +61,7 @@ class GravityCompensatedPD(Controller):
         a_ref: np.ndarray | None = None,
     ) -> np.ndarray:
         """See :meth:`Controller.step`."""
+        q, v, q_ref, v_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref)
         self._feedforward = pin.computeGeneralizedGravity(self.model, self.data, q).copy()
         return self._feedforward - self.kp @ (q - q_ref) - self.kd @ (v - v_ref)
 
@@ -98,7 +99,8 @@ class ComputedTorqueController(Controller):
         a_ref: np.ndarray | None = None,
     ) -> np.ndarray:
         """See :meth:`Controller.step`."""
-        a_ref = np.zeros(self.dof) if a_ref is None else a_ref
+        q, v, q_ref, v_ref, a_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref,
+                                                 a_ref=a_ref)
         a_des = a_ref - self.kp @ (q - q_ref) - self.kd @ (v - v_ref)
         self._feedforward = pin.rnea(self.model, self.data, q, v, a_ref).copy()
         return pin.rnea(self.model, self.data, q, v, a_des).copy()

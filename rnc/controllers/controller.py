@@ -6,6 +6,8 @@ import abc
 
 import numpy as np
 
+from ..exceptions import ConfigError
+
 
 class Controller(abc.ABC):
     """A joint-torque controller called once per control period.
@@ -43,6 +45,25 @@ class Controller(abc.ABC):
         Returns:
             The joint torques U [N m].
         """
+
+    def _inputs(self, **values: np.ndarray | None) -> list[np.ndarray]:
+        """The step's vectors as float arrays, checked for shape and finiteness.
+
+        Raises:
+            ConfigError: a vector has the wrong length or a non-finite entry.
+        """
+        arrays = []
+        for name, value in values.items():
+            if value is None:
+                arrays.append(np.zeros(self.dof))
+                continue
+            array = np.asarray(value, dtype=float)
+            if array.shape != (self.dof,):
+                raise ConfigError(f"{name} must have {self.dof} values, got shape {array.shape}")
+            if not np.all(np.isfinite(array)):
+                raise ConfigError(f"{name} must be finite, got {array}")
+            arrays.append(array)
+        return arrays
 
     def reset(self) -> None:  # noqa: B027 (optional hook: stateless controllers need nothing)
         """Forget all state, as before the first step."""

@@ -208,8 +208,7 @@ class NeuralController(Controller):
     ) -> np.ndarray:
         """See :meth:`Controller.step`; ``a_ref`` is not used."""
         c = self.config
-        q = np.asarray(q, dtype=float)
-        v = np.asarray(v, dtype=float)
+        q, v, q_ref, v_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref)
         x = np.concatenate([q, v])
         if self._t_prev is not None:
             dt = t - self._t_prev

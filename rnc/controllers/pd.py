@@ -33,4 +33,5 @@ class PDController(Controller):
         a_ref: np.ndarray | None = None,
     ) -> np.ndarray:
         """See :meth:`Controller.step`."""
-        return -self.kp @ (np.asarray(q) - q_ref) - self.kd @ (np.asarray(v) - v_ref)
+        q, v, q_ref, v_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref)
+        return -self.kp @ (q - q_ref) - self.kd @ (v - v_ref)
