@@ -69,6 +69,8 @@ class UrdfSummary:
     links: list[str] = field(default_factory=list)
     movable_joints: list[str] = field(default_factory=list)
     meshes: list[Path] = field(default_factory=list)
+    #: sum of the links' masses [kg]
+    total_mass: float = 0.0
     #: movable mimic joints: name -> (mimicked joint, multiplier, offset)
     mimics: dict[str, tuple[str, float, float]] = field(default_factory=dict)
 
@@ -127,6 +129,7 @@ class _Checker:
         self.package_dirs = package_dirs
         self.limits = limits
         self.problems: list[str] = []
+        self.total_mass = 0.0
         self.roots = [os.path.realpath(path.parent)] + [
             os.path.realpath(p) for p in package_dirs]
 
@@ -169,6 +172,7 @@ class _Checker:
                 for element in link.findall(tag):
                     self._geometry(element, f"link {name!r} <{tag}>", summary)
         self._mass_on_movable(joint_of, parent_of, by_name)
+        summary.total_mass = self.total_mass
         if self.problems:
             raise UrdfValidationError(self.path, self.problems)
         return summary
@@ -314,6 +318,8 @@ class _Checker:
                              1, f"{where} <mass value>")
         if mass is not None and mass[0] < 0:
             self.problem(f"{where}: mass {mass[0]} kg is negative; masses are >= 0")
+        elif mass is not None:
+            self.total_mass += float(mass[0])
         element = inertial.find("inertia")
         if element is None:
             self.problem(f"{where}: no <inertia>; add ixx iyy izz (and ixy ixz iyz)")

@@ -193,3 +193,64 @@ def test_ten_second_pages_stay_within_size_bounds(name, bound_mb, tmp_path):
     set_objects = [c for c in decoded if c["type"] == "set_object"]
     # Each visual is sent once for the arm and once for the ghost, whatever the frame count.
     assert len(set_objects) == 2 * len(robot.visual_model.geometryObjects) + 1
+
+
+def _listening_sockets():
+    """(address, port) of every listening TCP socket on the machine, IPv4 and IPv6."""
+    found = set()
+    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            with open(name) as handle:
+                rows = handle.read().splitlines()[1:]
+        except OSError:
+            continue
+        for row in rows:
+            fields = row.split()
+            if fields[3] == "0A":  # LISTEN
+                address, port = fields[1].rsplit(":", 1)
+                found.add((address, int(port, 16)))
+    return found
+
+
+def _meshcat_processes():
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as handle:
+                cmdline = handle.read()
+        except OSError:
+            continue
+        if b"zmqserver" in cmdline or b"meshcat-server" in cmdline:
+            found.append(pid)
+    return found
+
+
+EXPORT_FOREVER = """
+import sys
+from rnc.catalog import load_robot
+from test_replay import _still_rollout
+from rnc.replay import export_html
+robot = load_robot("ur5")
+rollout = _still_rollout(robot)
+print("ready", flush=True)
+while True:
+    export_html(rollout, sys.argv[1], robot)
+"""
+
+
+def test_export_killed_midway_leaves_no_listener_or_process(tmp_path):
+    import signal
+    import time
+
+    before = _listening_sockets()
+    process = subprocess.Popen(
+        [sys.executable, "-c", EXPORT_FOREVER, str(tmp_path / "ur5.html")],
+        cwd=os.path.dirname(__file__), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdout.readline().strip() == b"ready"
+    time.sleep(1.5)  # inside an export (each takes about a second)
+    during = _listening_sockets()
+    process.send_signal(signal.SIGTERM)
+    process.wait(timeout=30)
+    assert during - before == set(), "the export opened a listening socket"
+    assert _listening_sockets() - before == set()
+    assert _meshcat_processes() == []
