@@ -1,5 +1,7 @@
 """Property tests of the validation gate: random valid arms load; corruptions never crash."""
 
+import re
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -30,12 +32,13 @@ def arms(draw):
             axis = [0.0, 0.0, 1.0]
         xyz = " ".join(f"{draw(finite) * 0.5:.6f}" for _ in range(3))
         rpy = " ".join(f"{draw(finite) * np.pi:.6f}" for _ in range(3))
+        parent = "base" if i == 1 else f"l{i - 1}"
         parts.append(
             f'<link name="l{i}"><inertial><origin xyz="{" ".join(map(str, com))}"/>'
             f'<mass value="{mass}"/><inertia ixx="{inertia[0][0]!r}" ixy="{inertia[0][1]!r}" '
             f'ixz="{inertia[0][2]!r}" iyy="{inertia[1][1]!r}" iyz="{inertia[1][2]!r}" '
             f'izz="{inertia[2][2]!r}"/></inertial></link>'
-            f'<joint name="j{i}" type="revolute"><parent link="{"base" if i == 1 else f"l{i - 1}"}"'
+            f'<joint name="j{i}" type="revolute"><parent link="{parent}"'
             f'/><child link="l{i}"/><origin xyz="{xyz}" rpy="{rpy}"/>'
             f'<axis xyz="{" ".join(map(str, axis))}"/>'
             '<limit lower="-3" upper="3" effort="50" velocity="5"/></joint>')
@@ -73,7 +76,7 @@ def corruptions(draw):
     if kind == "truncate":
         return text[: draw(st.integers(0, len(text) - 1))]
     if kind == "token":
-        numbers = [m.span() for m in __import__("re").finditer(r"-?\d+\.?\d*(e-?\d+)?", text)]
+        numbers = [m.span() for m in re.finditer(r"-?\d+\.?\d*(e-?\d+)?", text)]
         start, end = draw(st.sampled_from(numbers))
         return text[:start] + draw(st.sampled_from(BAD_TOKENS)) + text[end:]
     start = draw(st.integers(0, len(text) - 1))
