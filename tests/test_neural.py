@@ -17,6 +17,7 @@ from rnc.controllers.neural import (
     pseudo_inverse,
 )
 from rnc.exceptions import ConfigError
+from rnc.scenarios import run_scenario
 
 
 def random_network(rng, d=3, m=1):
@@ -164,7 +165,8 @@ def test_controller_is_blind_to_the_model():
     assert set(result["top"]) <= {"numpy", "rnc"}, result["top"]
     assert set(result["rnc"]) <= {"rnc", "rnc.exceptions", "rnc.controllers",
                                   "rnc.controllers.controller", "rnc.controllers.neural",
-                                  "rnc.controllers._gains"}, result["rnc"]
+                                  "rnc.controllers._gains", "rnc.controllers._neural_kernel"},\
+        result["rnc"]
     assert len(result["u"]) == 3
 
 
@@ -174,3 +176,46 @@ def test_step_inputs_are_checked():
         ctrl.step(0.0, np.zeros(2), np.zeros(3), np.zeros(3), np.zeros(3))
     with pytest.raises(ConfigError, match="v must be finite"):
         ctrl.step(0.0, np.zeros(3), np.array([0.0, np.nan, 0.0]), np.zeros(3), np.zeros(3))
+
+
+@pytest.mark.parametrize("scenario", ["small_noise", "load_change", "hard_noise"])
+def test_fast_path_matches_straightforward_over_a_scenario(scenario, monkeypatch):
+    """The kernel and the Jacobian/pseudo-inverse route agree over a full 10 s case (m = 8).
+
+    With the paper's m = 1 they agree per step (next test) but drift apart by up to 3e-10
+    (relative) over 10 s: J J^T is near-singular whenever the single hidden output crosses
+    0, which amplifies the round-off of the two operation orders (measured; README).
+    """
+    import functools
+
+    import rnc.scenarios as scenarios
+
+    config = NeuralConfig(hidden=8)
+    runs = {}
+    for fast in (True, False):
+        monkeypatch.setattr(scenarios, "NeuralController",
+                            functools.partial(NeuralController, fast=fast))
+        runs[fast] = run_scenario(scenario, neural=config, duration=10.0)[0]
+    assert len(runs[True].t) == len(runs[False].t) == 10_001
+    for name in ("q", "v", "u", "u_nc", "lyapunov"):
+        fast, slow = getattr(runs[True], name), getattr(runs[False], name)
+        scale = max(1.0, float(np.abs(slow).max()))
+        assert np.abs(fast - slow).max() <= 1e-12 * scale, name
+
+
+@pytest.mark.parametrize("hidden", [1, 2, 3, 8])
+def test_fast_law_matches_straightforward_per_step(hidden):
+    """W_dot from the kernel equals pinv(J) (rhs) of eqs. 18-19 at random states."""
+    rng = np.random.default_rng(hidden)
+    for trial in range(50):
+        config = NeuralConfig(hidden=hidden, seed=trial, weight_scale=0.5,
+                              damping=float(rng.choice([0.0, 1e-3])))
+        fast, slow = (NeuralController(3, config, fast=f) for f in (True, False))
+        for k in range(3):
+            q, v = rng.normal(0, 1, 3), rng.normal(0, 1, 3)
+            q_ref = rng.normal(0, 1, 3)
+            for ctrl in (fast, slow):
+                u = ctrl.step(k * 1e-3, q, v, q_ref, np.zeros(3))
+        scale = max(1.0, float(np.abs(slow.weights).max()))
+        np.testing.assert_allclose(fast.weights, slow.weights, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(fast.u_nc, slow.u_nc, rtol=0, atol=1e-12 * max(1, abs(u).max()))

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..exceptions import ConfigError, RncError
 from ._gains import GainLike, gain_matrix
+from ._neural_kernel import NeuralKernel
 from .controller import Controller
 
 
@@ -141,13 +142,17 @@ class NeuralController(Controller):
     Args:
         dof: number of actuated joints d.
         config: the law's constants.
+        fast: use the structured kernel (:mod:`rnc.controllers._neural_kernel`), which
+            never forms dU_NC/dW; False uses the straightforward route through
+            :func:`network_jacobians` and :func:`pseudo_inverse` (same maths, for checking).
 
     Attributes:
         w1: hidden-layer weights, n x m with n = 2 d.
         w2: output-layer weights, m x d.
     """
 
-    def __init__(self, dof: int, config: NeuralConfig | None = None) -> None:
+    def __init__(self, dof: int, config: NeuralConfig | None = None, *,
+                 fast: bool = True) -> None:
         if int(dof) != dof or dof < 1:
             raise ConfigError(f"dof must be a whole number >= 1, got {dof}")
         self.dof = int(dof)
@@ -157,6 +162,7 @@ class NeuralController(Controller):
         self.lambda2 = gain_matrix(c.lambda2, self.dof, "lambda2")
         self.phi_gain = gain_matrix(c.phi_gain, self.dof, "phi_gain")
         self._phi_gain_inv = np.linalg.inv(self.phi_gain)
+        self.fast = fast
         self.reset()
 
     def reset(self) -> None:
@@ -173,6 +179,10 @@ class NeuralController(Controller):
         self._x_dot = np.zeros(n)
         self._u_nc = np.zeros(d)
         self._lyapunov = float("nan")
+        self._kernel = NeuralKernel(
+            self.w1[None], self.w2[None], self.lambda1[None], self.lambda2[None],
+            self.phi_gain[None], [c.psi], [c.damping], [c.u_dot_time_constant],
+            [c.x_dot_time_constant], [c.u_dot_weight]) if self.fast else None
 
     @property
     def weights(self) -> np.ndarray:
@@ -207,8 +217,10 @@ class NeuralController(Controller):
         a_ref: np.ndarray | None = None,
     ) -> np.ndarray:
         """See :meth:`Controller.step`; ``a_ref`` is not used."""
-        c = self.config
         q, v, q_ref, v_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref)
+        if self._kernel is not None:
+            return self._fast_step(float(t), q, v, q_ref, v_ref)
+        c = self.config
         x = np.concatenate([q, v])
         if self._t_prev is not None:
             dt = t - self._t_prev
@@ -227,6 +239,22 @@ class NeuralController(Controller):
         e = u - u_nc
         self._lyapunov = 0.5 * float(e @ self._phi_gain_inv @ e + phi @ self.lambda1 @ phi)
         self._t_prev, self._u_prev, self._x_prev, self._u_nc = float(t), u, x, u_nc
+        return u
+
+    def _fast_step(self, t: float, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray,
+                   v_ref: np.ndarray) -> np.ndarray:
+        kernel = self._kernel
+        assert kernel is not None
+        if kernel.t_prev is not None and not t > kernel.t_prev:
+            raise ConfigError(f"time must increase between steps: {kernel.t_prev} -> {t}")
+        try:
+            u = kernel.step(t, q[None], v[None], q_ref[None], v_ref[None])[0]
+        except np.linalg.LinAlgError as error:
+            raise SingularJacobianError(
+                "dU_NC/dW has lost rank (J J^T singular); set a damping > 0") from error
+        self.w1, self.w2 = kernel.w1[0], kernel.w2[0]
+        self._u_nc = kernel.u_nc[0]
+        self._lyapunov = float(kernel.lyapunov[0])
         return u
 
     def _learning_law(self, x: np.ndarray, u: np.ndarray, u_nc: np.ndarray,
