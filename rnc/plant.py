@@ -85,6 +85,9 @@ class Plant:
         self.v = self._vector(v0, "v0", np.zeros(self.model.nv))
         self.steps = 0
         self._pending = sorted(self.config.load_changes, key=lambda change: change.time)
+        self._initial_robot = self.robot.copy()
+        #: (step index, link, mass) of every load change applied so far
+        self.applied_changes: list[tuple[int, str, float]] = []
         self._noise_rng = self.config.noise.generator() if self.config.noise else None
         self.last_disturbance = np.zeros(self.model.nv)
         self.last_acceleration = np.zeros(self.model.nv)
@@ -112,6 +115,7 @@ class Plant:
         while self._pending and self._pending[0].time <= self.t + 1e-9 * self.config.dt:
             change = self._pending.pop(0)
             self.robot.set_link_mass(change.link, change.mass)
+            self.applied_changes.append((self.steps, change.link, change.mass))
         if self.config.noise is not None and self._noise_rng is not None:
             self.last_disturbance = self.config.noise.sample(self._noise_rng, self.model.nv)
             tau = tau + self.last_disturbance
@@ -122,7 +126,8 @@ class Plant:
             else:
                 a = pin.aba(self.model, self.data, self.q, self.v, tau).copy()
                 self.v = self.v + h * a
-                self.q = pin.integrate(self.model, self.q, h * self.v)
+                # nq == nv (revolute and prismatic joints only): integration is addition.
+                self.q = self.q + h * self.v
             if i == 0:
                 self.last_acceleration = a
         self.steps += 1
@@ -152,6 +157,28 @@ class Plant:
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """RNEA torque J(q) a + H(q, v) + G(q) of the model in force now [N m]."""
         return pin.rnea(self.model, self.data, q, v, a).copy()
+
+    def inverse_dynamics_along(self, steps: np.ndarray, q: np.ndarray, v: np.ndarray,
+                               a: np.ndarray) -> np.ndarray:
+        """RNEA row by row, each row with the model that was in force at its step [N m].
+
+        Args:
+            steps: the control step index of each row (increasing).
+            q: positions, one row per step [rad].
+            v: velocities [rad/s].
+            a: accelerations [rad/s^2].
+        """
+        robot = self._initial_robot.copy()
+        model = robot.model
+        data = model.createData()
+        out = np.empty_like(np.asarray(q, dtype=float))
+        changes = list(self.applied_changes)
+        for row, step in enumerate(steps):
+            while changes and changes[0][0] <= step:
+                _, link, mass = changes.pop(0)
+                robot.set_link_mass(link, mass)
+            out[row] = pin.rnea(model, data, q[row], v[row], a[row])
+        return out
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """G(q) of the model in force now [N m]."""

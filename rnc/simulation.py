@@ -81,8 +81,7 @@ def simulate(
     if controller.dof != d:
         raise ConfigError(f"controller has {controller.dof} joints, the plant has {d}")
     log = {name: np.full((steps, d), np.nan) for name in
-           ("q", "v", "a", "u", "u_nc", "disturbance", "q_ref", "v_ref", "a_ref", "u_rob",
-            "tau_ref")}
+           ("q", "v", "a", "u", "u_nc", "disturbance", "q_ref", "v_ref", "a_ref")}
     t_log = np.full(steps, np.nan)
     lyapunov = np.full(steps, np.nan)
     names = plant.robot.joint_names
@@ -91,9 +90,15 @@ def simulate(
     logged = 0  # rows complete; a row is counted only once all of it is written
 
     def snapshot() -> Rollout:
+        # The model's torques are computed after the loop, with the payload of each step.
+        rows = np.arange(logged)
+        arrays = {name: values[:logged].copy() for name, values in log.items()}
+        arrays["u_rob"] = plant.inverse_dynamics_along(
+            rows, arrays["q"], arrays["v"], arrays["a"]) - arrays["disturbance"]
+        arrays["tau_ref"] = plant.inverse_dynamics_along(
+            rows, arrays["q_ref"], arrays["v_ref"], arrays["a_ref"])
         return Rollout(
-            t=t_log[:logged].copy(), lyapunov=lyapunov[:logged].copy(),
-            **{name: values[:logged].copy() for name, values in log.items()},
+            t=t_log[:logged].copy(), lyapunov=lyapunov[:logged].copy(), **arrays,
             joint_names=tuple(names), dt=dt, diverged=status == "diverged",
             interrupted=status == "interrupted", stop_reason=reason,
             robot=plant.robot.description(),
@@ -123,8 +128,6 @@ def simulate(
                                 ("disturbance", plant.last_disturbance),
                                 ("q_ref", q_ref), ("v_ref", v_ref), ("a_ref", a_ref)):
                 log[name][k] = value
-            log["u_rob"][k] = plant.inverse_dynamics(q, v, a) - plant.last_disturbance
-            log["tau_ref"][k] = plant.inverse_dynamics(q_ref, v_ref, a_ref)
             lyapunov[k] = controller.lyapunov
             logged = k + 1
             reason = (_check(plant.q, config.max_position, "position q", names, plant.t)

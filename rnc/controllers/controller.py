@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import math
 
 import numpy as np
 
@@ -53,16 +54,18 @@ class Controller(abc.ABC):
             ConfigError: a vector has the wrong length or a non-finite entry.
         """
         arrays = []
+        total = 0.0
         for name, value in values.items():
-            if value is None:
-                arrays.append(np.zeros(self.dof))
-                continue
-            array = np.asarray(value, dtype=float)
+            array = np.zeros(self.dof) if value is None else np.asarray(value, dtype=float)
             if array.shape != (self.dof,):
                 raise ConfigError(f"{name} must have {self.dof} values, got shape {array.shape}")
-            if not np.all(np.isfinite(array)):
-                raise ConfigError(f"{name} must be finite, got {array}")
+            total += array.sum()
             arrays.append(array)
+        # One sum is finite exactly when no entry is NaN or infinite (or it overflows).
+        if not math.isfinite(total):
+            for name, array in zip(values, arrays, strict=True):
+                if not np.all(np.isfinite(array)):
+                    raise ConfigError(f"{name} must be finite, got {array}")
         return arrays
 
     def reset(self) -> None:  # noqa: B027 (optional hook: stateless controllers need nothing)

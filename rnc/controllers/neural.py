@@ -14,7 +14,6 @@ import numpy as np
 
 from ..exceptions import ConfigError, RncError
 from ._gains import GainLike, gain_matrix
-from ._neural_kernel import NeuralKernel
 from .controller import Controller
 
 
@@ -142,9 +141,10 @@ class NeuralController(Controller):
     Args:
         dof: number of actuated joints d.
         config: the law's constants.
-        fast: use the structured kernel (:mod:`rnc.controllers._neural_kernel`), which
-            never forms dU_NC/dW; False uses the straightforward route through
-            :func:`network_jacobians` and :func:`pseudo_inverse` (same maths, for checking).
+        fast: use the structured law (the single-arm form of
+            :mod:`rnc.controllers._neural_kernel`), which never forms dU_NC/dW; False uses
+            the straightforward route through :func:`network_jacobians` and
+            :func:`pseudo_inverse` (same maths, for checking).
 
     Attributes:
         w1: hidden-layer weights, n x m with n = 2 d.
@@ -179,10 +179,8 @@ class NeuralController(Controller):
         self._x_dot = np.zeros(n)
         self._u_nc = np.zeros(d)
         self._lyapunov = float("nan")
-        self._kernel = NeuralKernel(
-            self.w1[None], self.w2[None], self.lambda1[None], self.lambda2[None],
-            self.phi_gain[None], [c.psi], [c.damping], [c.u_dot_time_constant],
-            [c.x_dot_time_constant], [c.u_dot_weight]) if self.fast else None
+        self._dw1 = np.zeros_like(self.w1)
+        self._dw2 = np.zeros_like(self.w2)
 
     @property
     def weights(self) -> np.ndarray:
@@ -218,7 +216,7 @@ class NeuralController(Controller):
     ) -> np.ndarray:
         """See :meth:`Controller.step`; ``a_ref`` is not used."""
         q, v, q_ref, v_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref)
-        if self._kernel is not None:
+        if self.fast:
             return self._fast_step(float(t), q, v, q_ref, v_ref)
         c = self.config
         x = np.concatenate([q, v])
@@ -243,18 +241,55 @@ class NeuralController(Controller):
 
     def _fast_step(self, t: float, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray,
                    v_ref: np.ndarray) -> np.ndarray:
-        kernel = self._kernel
-        assert kernel is not None
-        if kernel.t_prev is not None and not t > kernel.t_prev:
-            raise ConfigError(f"time must increase between steps: {kernel.t_prev} -> {t}")
-        try:
-            u = kernel.step(t, q[None], v[None], q_ref[None], v_ref[None])[0]
-        except np.linalg.LinAlgError as error:
-            raise SingularJacobianError(
-                "dU_NC/dW has lost rank (J J^T singular); set a damping > 0") from error
-        self.w1, self.w2 = kernel.w1[0], kernel.w2[0]
-        self._u_nc = kernel.u_nc[0]
-        self._lyapunov = float(kernel.lyapunov[0])
+        """The law with the structure of :mod:`._neural_kernel`, for one arm.
+
+        Written for few numpy calls (each costs far more than its arithmetic at this
+        size): no Jacobian is formed, J J^T + lambda I is solved by Sherman-Morrison for
+        m = 1 and by a d x d solve otherwise.
+        """
+        c = self.config
+        x = np.concatenate((q, v))
+        first = self._t_prev is None
+        if not first:
+            dt = t - self._t_prev  # type: ignore[operator]
+            if not dt > 0.0:
+                raise ConfigError(f"time must increase between steps: {self._t_prev} -> {t}")
+            self.w1 += dt * self._dw1
+            self.w2 += dt * self._dw2
+        w1, w2 = self.w1, self.w2
+        h = np.tanh(x.dot(w1))
+        u_nc = h.dot(w2)
+        phi = q - q_ref
+        e = -self.lambda2.dot(phi) - self.lambda1.dot(v - v_ref)
+        u = u_nc + e
+        if not first:
+            self._u_dot += (dt / (c.u_dot_time_constant + dt)) * (
+                (u - self._u_prev) / dt - self._u_dot)
+            self._x_dot += (dt / (c.x_dot_time_constant + dt)) * (
+                (x - self._x_prev) / dt - self._x_dot)
+        slope = 1.0 - h * h
+        rhs = (c.u_dot_weight * self._u_dot + c.psi * e
+               - (slope * self._x_dot.dot(w1)).dot(w2) - self.phi_gain.dot(phi))
+        a = h.dot(h) + c.damping
+        norm_x = x.dot(x)
+        b = w2.T * slope  # d x m
+        if w1.shape[1] == 1:
+            if a == 0.0:
+                raise SingularJacobianError(
+                    "dU_NC/dW has lost rank (J J^T singular); set a damping > 0")
+            b0 = b[:, 0]
+            y = (rhs - (norm_x * b0.dot(rhs) / (a + norm_x * b0.dot(b0))) * b0) / a
+        else:
+            try:
+                y = np.linalg.solve(a * np.eye(self.dof) + norm_x * b.dot(b.T), rhs)
+            except np.linalg.LinAlgError as error:
+                raise SingularJacobianError(
+                    "dU_NC/dW has lost rank (J J^T singular); set a damping > 0") from error
+        self._dw1 = x[:, None] * (slope * w2.dot(y))
+        self._dw2 = h[:, None] * y
+        self._lyapunov = 0.5 * float(e.dot(self._phi_gain_inv.dot(e))
+                                     + phi.dot(self.lambda1.dot(phi)))
+        self._t_prev, self._u_prev, self._x_prev, self._u_nc = t, u, x, u_nc
         return u
 
     def _learning_law(self, x: np.ndarray, u: np.ndarray, u_nc: np.ndarray,
