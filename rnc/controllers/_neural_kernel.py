@@ -16,6 +16,7 @@ Arrays carry the batch first: q is N x d, W1 is N x n x m, gains are N x d x d.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 def _mv(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
@@ -37,12 +38,16 @@ class NeuralKernel:
         u_dot_time_constant: U_dot low-pass constants [s], N.
         x_dot_time_constant: X_dot low-pass constants [s], N.
         u_dot_weight: beta, N.
+        strict: raise on a singular J J^T (one arm); False gives that member NaN torques
+            instead, so that a batch can mask it out and go on.
     """
 
     def __init__(self, w1: np.ndarray, w2: np.ndarray, lambda1: np.ndarray,
-                 lambda2: np.ndarray, phi_gain: np.ndarray, psi: np.ndarray,
-                 damping: np.ndarray, u_dot_time_constant: np.ndarray,
-                 x_dot_time_constant: np.ndarray, u_dot_weight: np.ndarray) -> None:
+                 lambda2: np.ndarray, phi_gain: np.ndarray, psi: ArrayLike,
+                 damping: ArrayLike, u_dot_time_constant: ArrayLike,
+                 x_dot_time_constant: ArrayLike, u_dot_weight: ArrayLike,
+                 strict: bool = True) -> None:
+        self.strict = strict
         self.w1 = np.array(w1, dtype=float)
         self.w2 = np.array(w2, dtype=float)
         self.size, self.n, self.m = self.w1.shape
@@ -71,7 +76,8 @@ class NeuralKernel:
         """One control step for every member; returns U, N x d [N m].
 
         Raises:
-            np.linalg.LinAlgError: J J^T + damping I is singular for some member.
+            np.linalg.LinAlgError: J J^T + damping I is singular for some member (only
+                when ``strict``).
         """
         x = np.concatenate([q, v], axis=1)
         first = self.t_prev is None
@@ -112,7 +118,9 @@ class NeuralKernel:
         if self.m < self.d:
             # With a = 0 (h = 0, no damping), J J^T = c B B^T has rank m < d.
             if np.any(a == 0.0):
-                raise np.linalg.LinAlgError("J J^T is singular")
+                if self.strict:
+                    raise np.linalg.LinAlgError("J J^T is singular")
+                a = np.where(a == 0.0, np.nan, a)
             # Woodbury: (aI + c B B^T)^-1 r = (r - c B (aI_m + c B^T B)^-1 B^T r) / a.
             btr = np.matmul(rhs[:, None, :], b)[:, 0, :]  # N x m
             if self.m == 1:
@@ -124,4 +132,15 @@ class NeuralKernel:
             return (rhs - c[:, None] * _mv(b, z)) / a[:, None]
         gram = a[:, None, None] * np.eye(self.d) + c[:, None, None] * np.matmul(
             b, np.transpose(b, (0, 2, 1)))
-        return np.linalg.solve(gram, rhs[..., None])[..., 0]
+        try:
+            return np.linalg.solve(gram, rhs[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            if self.strict:
+                raise
+            out = np.full_like(rhs, np.nan)
+            for member in range(self.size):
+                try:
+                    out[member] = np.linalg.solve(gram[member], rhs[member])
+                except np.linalg.LinAlgError:
+                    pass  # stays NaN: the batch masks this member out
+            return out
