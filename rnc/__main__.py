@@ -117,6 +117,13 @@ def get_argument_parser() -> argparse.ArgumentParser:
     replay.add_argument("--fps", type=float, default=30.0, help="frame rate")
     replay.set_defaults(handler=run_replay)
 
+    bench = commands.add_parser("bench", help="measure speed against the Pinocchio floor")
+    bench.add_argument("--robots", nargs="+", default=["table1", "ur5", "panda"],
+                       metavar="NAME", help="arms to measure (default: table1 ur5 panda)")
+    bench.add_argument("--json", action="store_true", help="print one JSON object")
+    bench.add_argument("--threads", type=int, default=2, help="threads of the batch engine")
+    bench.set_defaults(handler=run_bench)
+
     compare = commands.add_parser(
         "compare", help="every controller on the same arm, reference and disturbances")
     _add_run_options(compare)
@@ -250,6 +257,17 @@ def run_run(args: argparse.Namespace) -> int:
     print(f"wrote {out}/summary.json, run.npz" + ("" if args.no_figures else ", run.png"))
     if args.html:
         _export(rollout, robot, args.html, args.fps, f"{robot.name} {args.controller}")
+    return 0
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    """``rnc bench``: the speed figures of the README's performance section."""
+    import json
+
+    from . import bench
+
+    results = bench.run(args.robots, threads=args.threads)
+    print(json.dumps(results, indent=2) if args.json else bench.table(results))
     return 0
 
 

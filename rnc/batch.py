@@ -71,7 +71,8 @@ class BatchResult:
         diverged: which members diverged.
         stop_time: when a member diverged, NaN otherwise [s].
         stop_reason: why, or None.
-        wall_time: seconds the batch took.
+        wall_time: seconds the batch took [s].
+        setup_time: of which building controllers, pools and buffers [s].
         steps: control steps simulated.
     """
 
@@ -89,6 +90,7 @@ class BatchResult:
     stop_time: np.ndarray
     stop_reason: list[str | None]
     wall_time: float
+    setup_time: float
     steps: int
 
     def rows(self) -> list[dict[str, Any]]:
@@ -197,14 +199,18 @@ def run_batch(
         from tqdm import tqdm
 
         bar = tqdm(total=steps, desc=f"batch of {n_members}", unit="step", leave=False)
+    setup_time = time.perf_counter() - start
+    next_change = min((p[0].time for p in pending if p), default=np.inf)
     for k in range(steps):
         t = k * dt
-        for b in range(n_members):
-            while pending[b] and pending[b][0].time <= t + 1e-9 * dt:
-                change = pending[b].pop(0)
-                payload[b] = (*[p for p in payload[b] if p[0] != change.link],
-                              (change.link, change.mass))
-                key[b] = variants.key(payload[b])
+        if t + 1e-9 * dt >= next_change:
+            for b in range(n_members):
+                while pending[b] and pending[b][0].time <= t + 1e-9 * dt:
+                    change = pending[b].pop(0)
+                    payload[b] = (*[p for p in payload[b] if p[0] != change.link],
+                                  (change.link, change.mass))
+                    key[b] = variants.key(payload[b])
+            next_change = min((p[0].time for p in pending if p), default=np.inf)
         if k % NOISE_BLOCK == 0:
             count = min(NOISE_BLOCK, steps - k)
             for j in noisy.tolist():
@@ -263,7 +269,8 @@ def run_batch(
         settling_time=settled, effort_rms=np.sqrt(effort / counted),
         mean_u_last_second=sums["u_last"] / counted_last[:, None], final_u=u,
         final_u_nc=kernel.u_nc.copy(), e_u=e_u, diverged=~active, stop_time=stop_time,
-        stop_reason=stop_reason, wall_time=time.perf_counter() - start, steps=steps)
+        stop_reason=stop_reason, wall_time=time.perf_counter() - start,
+        setup_time=setup_time, steps=steps)
 
 
 class _Variants:
