@@ -117,6 +117,29 @@ def get_argument_parser() -> argparse.ArgumentParser:
     replay.add_argument("--fps", type=float, default=30.0, help="frame rate")
     replay.set_defaults(handler=run_replay)
 
+    sweep = commands.add_parser(
+        "sweep", help="a Monte Carlo study over seeds, noise, payload, gains, dt, m, controller")
+    sweep.add_argument("config", nargs="?", type=Path, help="a TOML file ([sweep] table)")
+    sweep.add_argument("--robot", help="arm name (default: table1)")
+    sweep.add_argument("--seeds", type=int, help="runs per setting")
+    sweep.add_argument("--duration", type=float, help="t_f of each run [s]")
+    for name, kind, text in (("noise", float, "noise amplitudes [N m]"),
+                             ("payload", float, "payload masses from t_f/10 [kg], 0: none"),
+                             ("gains", str, "auto, model, paper"),
+                             ("dt", float, "control periods [s]"),
+                             ("hidden", int, "hidden sizes (0: the design's)"),
+                             ("controller", str, "nc, pd, pdg, ctc")):
+        sweep.add_argument(f"--{name}", type=kind, nargs="+", help=f"grid of {text}")
+    sweep.add_argument("--random-draws", type=int, help="extra random settings")
+    sweep.add_argument("--batch-size", type=int, help="members per batch")
+    sweep.add_argument("--out", type=Path, required=True, help="output folder (resumed if "
+                       "it holds a runs.csv)")
+    sweep.add_argument("--workers", type=int, default=1, help="local worker processes")
+    sweep.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+    sweep.add_argument("--no-figures", action="store_true")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(handler=run_sweep)
+
     bench = commands.add_parser("bench", help="measure speed against the Pinocchio floor")
     bench.add_argument("--robots", nargs="+", default=["table1", "ur5", "panda"],
                        metavar="NAME", help="arms to measure (default: table1 ur5 panda)")
@@ -257,6 +280,51 @@ def run_run(args: argparse.Namespace) -> int:
     print(f"wrote {out}/summary.json, run.npz" + ("" if args.no_figures else ", run.png"))
     if args.html:
         _export(rollout, robot, args.html, args.fps, f"{robot.name} {args.controller}")
+    return 0
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    """``rnc sweep``: runs.csv (resumable), summary.json, sweep.png and a table."""
+    from . import sweep
+
+    overrides = {name: getattr(args, name) for name in (
+        "robot", "seeds", "duration", "noise", "payload", "gains", "dt", "hidden",
+        "controller", "random_draws", "batch_size")}
+    overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()
+                 if v is not None}
+    spec = (sweep.SweepSpec.from_toml(args.config, **overrides) if args.config
+            else sweep.SweepSpec(**overrides))
+    bar = None
+
+    def progress(done: int, total: int) -> None:
+        nonlocal bar
+        if args.quiet:
+            return
+        if bar is None:
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, desc="sweep", unit="batch")
+        bar.update(done - bar.n)
+
+    try:
+        rows = sweep.run_sweep(spec, args.out, workers=args.workers,
+                               scheduler=args.scheduler, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    summary = sweep.summarise(rows)
+    if not args.no_figures and summary:
+        from ._io import write_figure
+
+        write_figure(args.out / "sweep.png", sweep.plot_sweep(summary, rows))
+    for item in summary:
+        error = item["final_error_rad"]
+        setting = ", ".join(f"{k}={item[k]}" for k in sweep.SETTING_KEYS)
+        median = f"{error['median']:.2e}" if error else "-"
+        print(f"{setting}: {item['runs']} runs, success {item['success_rate']:.0%}, "
+              f"median final error {median} rad")
+    print(f"wrote {args.out}/runs.csv ({len(rows)} rows), summary.json"
+          + ("" if args.no_figures else ", sweep.png"))
     return 0
 
 
