@@ -140,15 +140,28 @@ def _chromium():
     return None
 
 
-def _screenshot(browser, page_path, budget_ms, tmp_path):
-    shot = tmp_path / f"shot{budget_ms}.png"
-    profile = tmp_path / f"profile{budget_ms}"
-    subprocess.run([browser, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
-                    f"--virtual-time-budget={budget_ms}", f"--screenshot={shot}",
-                    page_path.as_uri()], check=True, capture_output=True, timeout=120)
-    from matplotlib.image import imread
+def _screenshot(browser, page_path, budget_ms, tmp_path, attempts=3):
+    """A headless screenshot; a hung browser (seen now and then) is killed and retried."""
+    import signal
 
-    return imread(shot)[..., :3]
+    shot = tmp_path / f"shot{budget_ms}.png"
+    for attempt in range(attempts):
+        profile = tmp_path / f"profile{budget_ms}-{attempt}"
+        process = subprocess.Popen(
+            [browser, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
+             f"--virtual-time-budget={budget_ms}", f"--screenshot={shot}", page_path.as_uri()],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        try:
+            process.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+            continue
+        if process.returncode == 0 and shot.exists():
+            from matplotlib.image import imread
+
+            return imread(shot)[..., :3]
+    pytest.fail(f"headless Chromium gave no screenshot in {attempts} attempts")
 
 
 @pytest.mark.skipif(_chromium() is None, reason="no Chromium here (.ci/run installs Debian's "
