@@ -11,6 +11,13 @@ from .rollout import Rollout
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+#: Most points drawn per line: more are invisible at figure resolution and slow to draw.
+MAX_POINTS = 2500
+
+
+def _every(n: int) -> slice:
+    return slice(None, None, max(1, -(-n // MAX_POINTS)))
+
 
 def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
     """The analogue of the paper's Figs. 5-7, plus V(t).
@@ -21,19 +28,21 @@ def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
     """
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9.0, 11.0), layout="constrained")
+    fig = Figure(figsize=(9.0, 11.0))
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.95, bottom=0.05, hspace=0.12)
     ax_q, ax_u, ax_gap, ax_v = fig.subplots(4, 1, sharex=True)
     colors = [f"C{i}" for i in range(len(rollout.joint_names))]
-    t = rollout.t
+    rows = _every(len(rollout.t))
+    t = rollout.t[rows]
     for j, (name, color) in enumerate(zip(rollout.joint_names, colors, strict=True)):
-        ax_q.plot(t, rollout.q[:, j], color=color, label=f"{name}")
-        ax_q.plot(t, rollout.q_ref[:, j], color=color, linestyle=":", linewidth=1.0)
-        ax_u.plot(t, rollout.u[:, j], color=color, linewidth=0.8, label=f"U {name}")
-        ax_u.plot(t, rollout.u_nc[:, j], color=color, linestyle="--", linewidth=1.2,
+        ax_q.plot(t, rollout.q[rows, j], color=color, label=f"{name}")
+        ax_q.plot(t, rollout.q_ref[rows, j], color=color, linestyle=":", linewidth=1.0)
+        ax_u.plot(t, rollout.u[rows, j], color=color, linewidth=0.8, label=f"U {name}")
+        ax_u.plot(t, rollout.u_nc[rows, j], color=color, linestyle="--", linewidth=1.2,
                   label=f"U_NC {name}")
-        ax_u.plot(t, rollout.tau_ref[:, j], color=color, linestyle=":", linewidth=1.5,
+        ax_u.plot(t, rollout.tau_ref[rows, j], color=color, linestyle=":", linewidth=1.5,
                   label=f"RNEA(ref) {name}")
-        ax_gap.plot(t, rollout.u_nc[:, j] - rollout.tau_ref[:, j], color=color,
+        ax_gap.plot(t, rollout.u_nc[rows, j] - rollout.tau_ref[rows, j], color=color,
                     linewidth=0.8, label=name)
     ax_q.set_ylabel("joint angle [rad]")
     ax_q.legend(loc="upper right", fontsize="small", title="dotted: reference",
@@ -42,7 +51,8 @@ def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
     ax_u.legend(loc="upper right", fontsize="x-small", ncol=3)
     ax_gap.set_ylabel("U_NC - RNEA(ref) [N m]")
     ax_gap.legend(loc="upper right", fontsize="x-small", ncol=2)
-    lyapunov = np.where(rollout.lyapunov > 0, rollout.lyapunov, np.nan)
+    lyapunov = rollout.lyapunov[rows]
+    lyapunov = np.where(lyapunov > 0, lyapunov, np.nan)
     ax_v.semilogy(t, lyapunov, color="k", linewidth=0.8)
     ax_v.set_ylabel("Lyapunov V (eq. 9)")
     ax_v.set_xlabel("time [s]")
@@ -57,14 +67,17 @@ def plot_comparison(rollouts: dict[str, Rollout], title: str = "") -> Figure:
     """Controllers overlaid: tracking-error norm (log), torque norm, and U_NC - RNEA(ref)."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9.0, 8.0), layout="constrained")
+    fig = Figure(figsize=(9.0, 8.0))
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.94, bottom=0.07, hspace=0.12)
     ax_e, ax_u, ax_gap = fig.subplots(3, 1, sharex=True)
     for name, rollout in rollouts.items():
-        error = np.linalg.norm(rollout.error, axis=1)
-        ax_e.semilogy(rollout.t, np.where(error > 0, error, np.nan), label=name, linewidth=1.0)
-        ax_u.plot(rollout.t, np.linalg.norm(rollout.u, axis=1), label=name, linewidth=0.8)
-        gap = np.linalg.norm(rollout.u_nc - rollout.tau_ref, axis=1)
-        ax_gap.semilogy(rollout.t, np.where(gap > 0, gap, np.nan), label=name, linewidth=0.8)
+        rows = _every(len(rollout.t))
+        t = rollout.t[rows]
+        error = np.linalg.norm(rollout.error[rows], axis=1)
+        ax_e.semilogy(t, np.where(error > 0, error, np.nan), label=name, linewidth=1.0)
+        ax_u.plot(t, np.linalg.norm(rollout.u[rows], axis=1), label=name, linewidth=0.8)
+        gap = np.linalg.norm(rollout.u_nc[rows] - rollout.tau_ref[rows], axis=1)
+        ax_gap.semilogy(t, np.where(gap > 0, gap, np.nan), label=name, linewidth=0.8)
     ax_e.set_ylabel("|q - q_ref| [rad]")
     ax_u.set_ylabel("|U| [N m]")
     ax_gap.set_ylabel("|feedforward - RNEA(ref)| [N m]")
@@ -84,17 +97,21 @@ def plot_paper(rollouts: dict[str, Rollout]) -> Figure:
     """
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(5.0 * len(rollouts), 7.0), layout="constrained")
+    fig = Figure(figsize=(5.0 * len(rollouts), 7.0))
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.94, bottom=0.08, hspace=0.1,
+                        wspace=0.15)
     axes = fig.subplots(2, len(rollouts), sharex=True, squeeze=False)
     for column, (name, rollout) in enumerate(rollouts.items()):
         ax_q, ax_u = axes[0, column], axes[1, column]
+        rows = _every(len(rollout.t))
+        t = rollout.t[rows]
         for j, joint in enumerate(rollout.joint_names):
             color = f"C{j}"
-            ax_q.plot(rollout.t, rollout.q[:, j], color=color, label=joint)
-            ax_q.plot(rollout.t, rollout.q_ref[:, j], color=color, linestyle=":")
-            ax_u.plot(rollout.t, rollout.u[:, j], color=color, linewidth=0.6)
-            ax_u.plot(rollout.t, rollout.u_nc[:, j], color=color, linestyle="--")
-            ax_u.plot(rollout.t, rollout.tau_ref[:, j], color=color, linestyle=":")
+            ax_q.plot(t, rollout.q[rows, j], color=color, label=joint)
+            ax_q.plot(t, rollout.q_ref[rows, j], color=color, linestyle=":")
+            ax_u.plot(t, rollout.u[rows, j], color=color, linewidth=0.6)
+            ax_u.plot(t, rollout.u_nc[rows, j], color=color, linestyle="--")
+            ax_u.plot(t, rollout.tau_ref[rows, j], color=color, linestyle=":")
         ax_q.set_title(name)
         ax_u.set_xlabel("time [s]")
         ax_u.set_ylim(np.percentile(rollout.u, 0.5) - 5, np.percentile(rollout.u, 99.5) + 5)
