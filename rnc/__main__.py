@@ -424,7 +424,7 @@ def run_paper(args: argparse.Namespace) -> int:
     """``rnc paper``: the three cases, a comparison table, summary.json, .npz and figures."""
     import numpy as np
 
-    from ._io import write_figure, write_json
+    from ._io import jsonable, write_figure, write_json
     from ._signals import exit_status, sigterm_as_interrupt
     from .robot import Robot
     from .scenarios import PAPER_Q0, PAPER_QREF, SCENARIOS, get_scenario, run_scenario
@@ -440,7 +440,7 @@ def run_paper(args: argparse.Namespace) -> int:
         "robot": str(robot.urdf_path.name), "seed": args.seed, "duration_s": args.duration,
         "dt_s": args.dt, "substeps": args.substeps, "integrator": args.integrator,
         "q0_rad": list(PAPER_Q0), "q_ref_rad": list(PAPER_QREF),
-        "neural": _jsonable(asdict(neural)),
+        "neural": jsonable(asdict(neural)),
     }
     interrupted = None
     for scenario in scenarios:
@@ -516,12 +516,6 @@ def _paper_table(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (tuple, list)):
-        return [_jsonable(v) for v in value]
-    return value
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -297,29 +297,29 @@ class _Variants:
             return [(int(kinds[0]), None)]
         return [(int(kind), np.flatnonzero(key == kind)) for kind in kinds]
 
-    def aba(self, key: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
-            out: np.ndarray) -> None:
+    def _parallel(self, function: Any, key: np.ndarray, q: np.ndarray, v: np.ndarray,
+                  third: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``function`` (abaInParallel or rneaInParallel) per payload group, into ``out``.
+
+        Batches are N x d in C order, so their transposes are the d x N column-major
+        blocks Pinocchio reads and writes without copies.
+        """
         for kind, rows in self._each(key):
             pool = self.pools[kind]
             if rows is None:
-                pin.abaInParallel(self.threads, pool, q.T, v.T, tau.T, out.T)
+                function(self.threads, pool, q.T, v.T, third.T, out.T)
             else:
-                out[rows] = pin.abaInParallel(self.threads, pool, np.asfortranarray(
-                    q[rows].T), np.asfortranarray(v[rows].T),
-                    np.asfortranarray(tau[rows].T)).T
+                out[rows] = function(self.threads, pool, *(
+                    np.asfortranarray(x[rows].T) for x in (q, v, third))).T
+        return out
+
+    def aba(self, key: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+            out: np.ndarray) -> None:
+        self._parallel(pin.abaInParallel, key, q, v, tau, out)
 
     def rnea(self, key: np.ndarray, q: np.ndarray, v: np.ndarray,
              a: np.ndarray) -> np.ndarray:
-        out = np.empty_like(q)
-        for kind, rows in self._each(key):
-            pool = self.pools[kind]
-            if rows is None:
-                pin.rneaInParallel(self.threads, pool, q.T, v.T, a.T, out.T)
-            else:
-                out[rows] = pin.rneaInParallel(self.threads, pool, np.asfortranarray(
-                    q[rows].T), np.asfortranarray(v[rows].T),
-                    np.asfortranarray(a[rows].T)).T
-        return out
+        return self._parallel(pin.rneaInParallel, key, q, v, a, np.empty_like(q))
 
 
 def _stop(bad: np.ndarray, active: np.ndarray, stop_time: np.ndarray,

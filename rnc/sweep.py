@@ -274,9 +274,9 @@ def run_sweep(
         if progress:
             progress(count, total)
     rows = read_rows(rows_path)
-    from ._io import write_json
+    from ._io import jsonable, write_json
 
-    write_json(out / "summary.json", {"spec": _jsonable(asdict(spec)),
+    write_json(out / "summary.json", {"spec": jsonable(asdict(spec)),
                                       "settings": summarise(rows)})
     return rows
 
@@ -361,11 +361,3 @@ def plot_sweep(summary: Sequence[dict[str, Any]], rows: Sequence[dict[str, Any]]
     for ax in (ax_rate, ax_error):
         ax.grid(True, alpha=0.3)
     return fig
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (tuple, list)):
-        return [_jsonable(v) for v in value]
-    return value

@@ -28,15 +28,8 @@ def scaled_model(robot: Robot, mass_scale: float) -> pin.Model:
     return model
 
 
-class GravityCompensatedPD(Controller):
-    """U = G_model(q) - Kp (q - q_ref) - Kd (v - v_ref).
-
-    Args:
-        robot: the arm whose model is used.
-        kp: position gain [N m/rad]: scalar, per joint or matrix.
-        kd: velocity gain [N m s/rad].
-        mass_scale: factor on every mass of the controller's model (1: exact).
-    """
+class _ModelBased(Controller):
+    """The shared part: a (possibly wrong) model, its data, PD gains, the feedforward."""
 
     def __init__(self, robot: Robot, kp: GainLike, kd: GainLike, mass_scale: float = 1.0):
         self.dof = robot.nv
@@ -48,8 +41,19 @@ class GravityCompensatedPD(Controller):
 
     @property
     def feedforward(self) -> np.ndarray:
-        """G_model(q) of the last step [N m]."""
+        """The model torque of the last step [N m]."""
         return self._feedforward.copy()
+
+
+class GravityCompensatedPD(_ModelBased):
+    """U = G_model(q) - Kp (q - q_ref) - Kd (v - v_ref); the feedforward is G_model(q).
+
+    Args:
+        robot: the arm whose model is used.
+        kp: position gain [N m/rad]: scalar, per joint or matrix.
+        kd: velocity gain [N m s/rad].
+        mass_scale: factor on every mass of the controller's model (1: exact).
+    """
 
     def step(
         self,
@@ -66,8 +70,10 @@ class GravityCompensatedPD(Controller):
         return self._feedforward - self.kp @ (q - q_ref) - self.kd @ (v - v_ref)
 
 
-class ComputedTorqueController(Controller):
+class ComputedTorqueController(_ModelBased):
     """U = M(q) (a_ref - Kp e - Kd e_dot) + C(q, v) v + G(q), on the controller's model.
+
+    The feedforward is RNEA_model(q, v, a_ref).
 
     Args:
         robot: the arm whose model is used.
@@ -75,19 +81,6 @@ class ComputedTorqueController(Controller):
         kd: velocity gain [1/s].
         mass_scale: factor on every mass of the controller's model (1: exact).
     """
-
-    def __init__(self, robot: Robot, kp: GainLike, kd: GainLike, mass_scale: float = 1.0):
-        self.dof = robot.nv
-        self.model = scaled_model(robot, mass_scale)
-        self.data = self.model.createData()
-        self.kp = gain_matrix(kp, self.dof, "kp")
-        self.kd = gain_matrix(kd, self.dof, "kd")
-        self._feedforward = np.zeros(self.dof)
-
-    @property
-    def feedforward(self) -> np.ndarray:
-        """RNEA_model(q, v, a_ref) of the last step [N m]."""
-        return self._feedforward.copy()
 
     def step(
         self,
