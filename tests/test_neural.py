@@ -219,3 +219,13 @@ def test_fast_law_matches_straightforward_per_step(hidden):
         scale = max(1.0, float(np.abs(slow.weights).max()))
         np.testing.assert_allclose(fast.weights, slow.weights, rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(fast.u_nc, slow.u_nc, rtol=0, atol=1e-12 * max(1, abs(u).max()))
+
+
+def test_public_api_resolves_lazily():
+    import rnc
+
+    assert rnc.__all__ == sorted(rnc.__all__)
+    for name in rnc.__all__:
+        assert getattr(rnc, name) is not None
+    with pytest.raises(AttributeError):
+        rnc.not_a_name  # noqa: B018

@@ -9,7 +9,9 @@ import importlib
 from typing import Any
 
 _EXPORTS = {
+    "ComputedTorqueController": ".computed_torque",
     "Controller": ".controller",
+    "GravityCompensatedPD": ".computed_torque",
     "NeuralConfig": ".neural",
     "NeuralController": ".neural",
     "PDController": ".pd",
