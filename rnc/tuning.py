@@ -30,7 +30,7 @@ exp(-min_decay_rate dt).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -256,8 +256,3 @@ def paper_design(dof: int, dt: float, inertia: np.ndarray | None = None) -> Gain
         neural=config, kp=50.0 * np.eye(dof), kd=15.0 * np.eye(dof), bandwidth=float("nan"),
         ratio=float("nan"), beta=1.0, spectral_radius=radius, required_radius=float("nan"),
         inertia=np.eye(dof) if inertia is None else inertia, source="paper", samples=1)
-
-
-def with_seed(design: GainDesign, seed: int) -> GainDesign:
-    """The same design with the controller's weights seeded by ``seed``."""
-    return replace(design, neural=replace(design.neural, seed=seed))
