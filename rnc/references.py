@@ -33,11 +33,15 @@ class StepReference(Reference):
         target = np.asarray(self.target, dtype=float)
         if target.ndim != 1 or not np.all(np.isfinite(target)):
             raise ConfigError(f"target must be finite joint positions [rad], got {self.target}")
+        # Built once: the loop calls this every control period. Read-only, so shared safely.
+        zeros = np.zeros_like(target)
+        for array in (target, zeros):
+            array.flags.writeable = False
+        object.__setattr__(self, "_values", (target, zeros, zeros))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """See :meth:`Reference.__call__`."""
-        q = np.asarray(self.target, dtype=float)
-        return q, np.zeros_like(q), np.zeros_like(q)
+        """See :meth:`Reference.__call__` (the arrays are read-only)."""
+        return self._values  # type: ignore[attr-defined]
 
 
 def step_reference(target: Sequence[float]) -> StepReference:
