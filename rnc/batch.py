@@ -25,6 +25,7 @@ from .controllers.neural import NeuralConfig, NeuralController
 from .disturbances import LoadChange, TorqueNoise
 from .exceptions import ConfigError
 from .robot import Robot
+from .simulation import divergence_reason
 
 #: Noise draws generated per member at a time (the stream equals one draw per step).
 NOISE_BLOCK = 1024
@@ -171,10 +172,7 @@ def run_batch(
         [m.neural.u_dot_weight for m in members], strict=False)
     noises = [TorqueNoise(m.noise, seed=m.noise_seed) for m in members]
     generators = [n.generator() for n in noises]
-    amplitudes = np.array([np.broadcast_to(np.asarray(n.amplitude, float), (d,))
-                           for n in noises])
-    sigmas = np.array([n.sigmas for n in noises])[:, None]
-    noisy = np.flatnonzero(amplitudes.any(axis=1))
+    noisy = [j for j, n in enumerate(noises) if np.any(np.asarray(n.amplitude) != 0)]
     block = np.zeros((NOISE_BLOCK, n_members, d))
     pending = [sorted(m.loads, key=lambda c: c.time) for m in members]
     payload: list[tuple[tuple[str, float], ...]] = [() for _ in members]
@@ -213,9 +211,8 @@ def run_batch(
             next_change = min((p[0].time for p in pending if p), default=np.inf)
         if k % NOISE_BLOCK == 0:
             count = min(NOISE_BLOCK, steps - k)
-            for j in noisy.tolist():
-                draw = generators[j].normal(0.0, 1.0, (count, d)) * (amplitudes[j] / sigmas[j])
-                block[:count, j] = np.clip(draw, -amplitudes[j], amplitudes[j])
+            for j in noisy:
+                block[:count, j] = noises[j].sample(generators[j], (count, d))
         noise = block[k % NOISE_BLOCK]
         measured = q
         u = kernel.step(t, q, v, q_ref, zeros)
@@ -326,10 +323,7 @@ def _stop(bad: np.ndarray, active: np.ndarray, stop_time: np.ndarray,
           stop_reason: list[str | None], t: float, what: str, values: np.ndarray,
           bound: float, names: list[str]) -> None:
     for b in np.flatnonzero(bad):
-        row = values[b]
-        j = int(np.flatnonzero(~np.isfinite(row) | (np.abs(row) > bound))[0])
-        cause = "non-finite" if not np.isfinite(row[j]) else f"|{row[j]:.3g}| > {bound:g}"
-        stop_reason[b] = f"{what} of {names[j]} {cause} at t = {t:.4f} s"
+        stop_reason[b] = divergence_reason(values[b], bound, what, names, t)
         stop_time[b] = t
         active[b] = False
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .exceptions import RncError, UnknownNameError
+from .robot import PAPER_GRAVITY
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -100,7 +101,7 @@ ROBOTS: dict[str, RobotEntry] = {
     entry.name: entry
     for entry in (
         RobotEntry("table1", "rnc", "table1_arm.urdf",
-                   "the paper's 3-DOF arm (Table 1)", gravity=(0.0, 0.0, -9.8062)),
+                   "the paper's 3-DOF arm (Table 1)", gravity=PAPER_GRAVITY),
         _erd("double_pendulum", "double_pendulum_description/urdf/double_pendulum.urdf",
              "2-DOF double pendulum"),
         _erd("twodof", "asr_twodof_description/urdf/TwoDofs.urdf", "ASR 2-DOF planar arm"),

@@ -41,12 +41,13 @@ class TorqueNoise:
         """A fresh generator for this noise (same seed, same draws)."""
         return np.random.default_rng(self.seed)
 
-    def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
-        """One draw per joint [N m]."""
-        amplitude = np.broadcast_to(np.asarray(self.amplitude, dtype=float), (size,))
+    def sample(self, rng: np.random.Generator, size: int | tuple[int, ...]) -> np.ndarray:
+        """Draws [N m]: ``size`` joints, or a (periods, joints) block of the same stream."""
+        shape = (size,) if isinstance(size, int) else tuple(size)
+        amplitude = np.broadcast_to(np.asarray(self.amplitude, dtype=float), shape[-1:])
         if not amplitude.any():
-            return np.zeros(size)
-        draw = rng.normal(0.0, 1.0, size) * (amplitude / self.sigmas)
+            return np.zeros(shape)
+        draw = rng.normal(0.0, 1.0, shape) * (amplitude / self.sigmas)
         return np.clip(draw, -amplitude, amplitude)
 
 

@@ -22,6 +22,9 @@ TABLE1_URDF = ROBOTS_DIR / "table1_arm.urdf"
 #: Standard gravity used by Pinocchio and most URDF tools [m/s^2].
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)
 
+#: The paper's gravity (eq. 26), used with the Table 1 arm [m/s^2].
+PAPER_GRAVITY = (0.0, 0.0, -9.8062)
+
 
 class Robot:
     """A fixed-base arm: a Pinocchio model, its visual geometry and per-link inertials.
@@ -152,7 +155,7 @@ class Robot:
     @classmethod
     def table1(cls) -> Robot:
         """The paper's 3-DOF arm (Table 1), with the paper's gravity 9.8062 m/s^2 (eq. 26)."""
-        return cls.from_urdf(TABLE1_URDF, gravity=(0.0, 0.0, -9.8062))
+        return cls.from_urdf(TABLE1_URDF, gravity=PAPER_GRAVITY)
 
     def copy(self) -> Robot:
         """An independent copy: mass changes on it leave this robot untouched."""

@@ -11,7 +11,7 @@ from .disturbances import LoadChange, TorqueNoise
 from .exceptions import UnknownNameError
 from .plant import Integrator, Plant, PlantConfig
 from .references import step_reference
-from .robot import Robot
+from .robot import PAPER_GRAVITY, Robot
 from .rollout import Rollout
 from .simulation import SimulationConfig, simulate
 
@@ -19,8 +19,6 @@ from .simulation import SimulationConfig, simulate
 PAPER_Q0 = (np.pi / 2, 0.0, 0.0)
 #: Desired joint positions theta_ref of section V [rad].
 PAPER_QREF = (0.0, -np.pi / 2, np.pi / 4)
-#: Gravity of eq. 26 [m/s^2].
-PAPER_GRAVITY = (0.0, 0.0, -9.8062)
 
 
 @dataclass(frozen=True)

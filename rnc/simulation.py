@@ -116,7 +116,7 @@ def simulate(
             except (RncError, ArithmeticError, np.linalg.LinAlgError) as error:
                 reason, status = f"controller failed at t = {t:.4f} s: {error}", "diverged"
                 break
-            reason = _check(u, config.max_torque, "torque U", names, t)
+            reason = divergence_reason(u, config.max_torque, "torque U", names, t)
             if reason:
                 status = "diverged"
                 break
@@ -130,8 +130,9 @@ def simulate(
                 log[name][k] = value
             lyapunov[k] = controller.lyapunov
             logged = k + 1
-            reason = (_check(plant.q, config.max_position, "position q", names, plant.t)
-                      or _check(plant.v, config.max_velocity, "velocity v", names, plant.t))
+            reason = (
+                divergence_reason(plant.q, config.max_position, "position q", names, plant.t)
+                or divergence_reason(plant.v, config.max_velocity, "velocity v", names, plant.t))
             if reason:
                 status = "diverged"
                 break
@@ -151,8 +152,8 @@ def simulate(
     return snapshot()
 
 
-def _check(values: np.ndarray, bound: float, what: str, names: list[str],
-           t: float) -> str | None:
+def divergence_reason(values: np.ndarray, bound: float, what: str, names: list[str],
+                      t: float) -> str | None:
     """Why ``values`` ends the run (non-finite or past ``bound``), or None."""
     bad = ~np.isfinite(values) | (np.abs(values) > bound)
     if not bad.any():

@@ -197,8 +197,8 @@ def run_job(job: _Job) -> list[dict[str, Any]]:
             members.append(BatchMember(
                 tuple(q0), tuple(q_ref), replace(neural, seed=weight_seed),
                 noise=setting["noise"], noise_seed=noise_seed, loads=loads(setting)))
-        gravity = (0.0, 0.0, -9.8062) if robot.name == "table1" else None
-        result = run_batch(robot, members, duration=spec.duration, dt=dt, gravity=gravity)
+        # The catalog's robot carries its gravity (the paper's for table1).
+        result = run_batch(robot, members, duration=spec.duration, dt=dt)
         metrics = result.rows()
     else:
         metrics = []
