@@ -396,17 +396,11 @@ def run_compare(args: argparse.Namespace) -> int:
 def _compare_row(name: str, summary: dict[str, Any]) -> dict[str, Any]:
     import math
 
-    return {
-        "controller": name,
-        "diverged": summary["diverged"],
-        "max_final_error_rad": max(summary["final_error_rad"]),
-        "settling_time_s": summary["settling_time_s"],
-        "rms_error_rad": math.sqrt(sum(x * x for x in summary["rms_error_rad"])),
-        "effort_rms_N_m": summary["effort_rms_N_m"],
-        "E_U": summary["E_U"],
-        "feedforward_vs_rnea_ref_rms_N_m": math.sqrt(sum(
-            x * x for x in summary["torque_comparison"]["U_NC_vs_rnea_reference"]["all"])),
-    }
+    from .runs import scalar_metrics
+
+    gap = summary["torque_comparison"]["U_NC_vs_rnea_reference"]["all"]
+    return {"controller": name, **scalar_metrics(summary),
+            "feedforward_vs_rnea_ref_rms_N_m": math.sqrt(sum(x * x for x in gap))}
 
 
 def _run_line(controller: str, s: dict[str, Any]) -> str:

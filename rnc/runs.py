@@ -207,6 +207,20 @@ def execute(robot: Robot, spec: RunSpec, *, progress: bool = False,
     return result(rollout)
 
 
+def scalar_metrics(summary: dict[str, Any]) -> dict[str, Any]:
+    """One number per metric from a run summary (for tables, CSV rows and sweeps)."""
+    return {
+        "diverged": summary["diverged"], "stop_reason": summary["stop_reason"],
+        "max_final_error_rad": max(summary.get("final_error_rad") or [np.inf]),
+        "rms_error_rad": float(np.linalg.norm(summary.get("rms_error_rad") or [])),
+        "rms_error_last_second_rad": float(np.linalg.norm(
+            summary.get("rms_error_last_second_rad") or [])),
+        "settling_time_s": summary.get("settling_time_s"),
+        "effort_rms_N_m": summary.get("effort_rms_N_m"),
+        "E_U": summary.get("E_U"),
+    }
+
+
 def _safe_limits(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     low, high = robot.lower_limits, robot.upper_limits
     finite = np.isfinite(low) & np.isfinite(high) & (high > low)

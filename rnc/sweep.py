@@ -156,7 +156,7 @@ def run_job(job: _Job) -> list[dict[str, Any]]:
     from .disturbances import LoadChange
     from .identification import identify_inertia
     from .plant import Plant, PlantConfig
-    from .runs import RunSpec, default_q0, default_qref, execute, mass_matrix
+    from .runs import RunSpec, default_q0, default_qref, execute, mass_matrix, scalar_metrics
     from .scenarios import seeds as derive
     from .tuning import DesignOptions, design_gains, paper_design
 
@@ -207,15 +207,7 @@ def run_job(job: _Job) -> list[dict[str, Any]]:
                 controller=setting["controller"], q0=tuple(q0), q_ref=tuple(q_ref),
                 duration=spec.duration, dt=setting["dt"], noise=setting["noise"],
                 loads=loads(setting), gains=setting["gains"], seed=seed)).summary
-            metrics.append({
-                "diverged": summary["diverged"], "stop_reason": summary["stop_reason"],
-                "max_final_error_rad": max(summary.get("final_error_rad") or [np.inf]),
-                "rms_error_rad": float(np.linalg.norm(summary.get("rms_error_rad") or [])),
-                "rms_error_last_second_rad": float(np.linalg.norm(
-                    summary.get("rms_error_last_second_rad") or [])),
-                "settling_time_s": summary.get("settling_time_s"),
-                "effort_rms_N_m": summary.get("effort_rms_N_m"),
-            })
+            metrics.append(scalar_metrics(summary))
     for (rid, setting, seed), metric in zip(job.runs, metrics, strict=True):
         row = {"run_id": rid, "robot": spec.robot, **setting, "seed": seed}
         row.update({k: metric[k] for k in COLUMNS if k in metric})
