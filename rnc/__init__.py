@@ -14,43 +14,55 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "BatchMember": ".batch",
+    "BatchResult": ".batch",
+    "CONTROLLERS": ".controllers",
+    "Comparison": ".comparison",
     "ComputedTorqueController": ".controllers.computed_torque",
     "ConfigError": ".exceptions",
-    "GravityCompensatedPD": ".controllers.computed_torque",
-    "QuinticReference": ".references",
-    "ReplayError": ".replay",
-    "RunSpec": ".runs",
-    "SineReference": ".references",
-    "SweepSpec": ".sweep",
-    "UrdfLimits": "._urdf_check",
-    "UrdfValidationError": "._urdf_check",
-    "design_gains": ".tuning",
-    "execute": ".runs",
-    "export_html": ".replay",
-    "identify_inertia": ".identification",
-    "load_robot": ".catalog",
-    "robot_names": ".catalog",
-    "run_batch": ".batch",
-    "run_sweep": ".sweep",
     "Controller": ".controllers.controller",
+    "GAIN_DESIGNS": ".tuning",
+    "GravityCompensatedPD": ".controllers.computed_torque",
     "InvalidUrdfError": ".exceptions",
     "LoadChange": ".disturbances",
     "NeuralConfig": ".controllers.neural",
     "NeuralController": ".controllers.neural",
+    "NeuralKernel": ".controllers.neural",
     "PDController": ".controllers.pd",
+    "PaperReport": ".paper",
     "Plant": ".plant",
     "PlantConfig": ".plant",
+    "QuinticReference": ".references",
+    "ReplayError": ".exceptions",
     "RncError": ".exceptions",
     "Robot": ".robot",
     "Rollout": ".rollout",
+    "RunFileError": ".exceptions",
+    "RunResult": ".runs",
+    "RunSpec": ".runs",
     "SCENARIOS": ".scenarios",
     "Scenario": ".scenarios",
     "SimulationConfig": ".simulation",
+    "SineReference": ".references",
+    "SingularJacobianError": ".exceptions",
     "StepReference": ".references",
+    "SweepSpec": ".sweep",
     "TorqueNoise": ".disturbances",
     "UnknownNameError": ".exceptions",
+    "UrdfLimits": ".urdf_validation",
     "UrdfNotFoundError": ".exceptions",
+    "UrdfValidationError": ".exceptions",
+    "compare": ".comparison",
+    "design_gains": ".tuning",
+    "execute": ".runs",
+    "execute_batch": ".runs",
+    "export_html": ".replay",
+    "identify_inertia": ".identification",
+    "load_robot": ".catalog",
+    "reproduce": ".paper",
+    "robot_names": ".catalog",
+    "run_batch": ".batch",
     "run_scenario": ".scenarios",
+    "run_sweep": ".sweep",
     "simulate": ".simulation",
 }
 
@@ -58,10 +70,19 @@ __all__ = sorted(_EXPORTS)
 
 
 def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
     if name not in _EXPORTS:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     return getattr(importlib.import_module(_EXPORTS[name], __name__), name)
 
 
+#: Subpackages and modules reachable as attributes after ``import rnc`` (loaded on use).
+_SUBMODULES = ("batch", "catalog", "cli", "comparison", "controllers", "disturbances",
+               "exceptions", "identification", "metrics", "paper", "plant", "plots",
+               "references", "replay", "robot", "rollout", "runs", "scenarios", "simulation",
+               "sweep", "tuning", "urdf_validation")
+
+
 def __dir__() -> list[str]:
-    return [*__all__, "__version__"]
+    return [*__all__, *_SUBMODULES, "__version__"]

@@ -7,6 +7,7 @@ the figures that count. ``rnc bench`` and ``scripts/bench.py`` print them.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -40,11 +41,11 @@ def _poses(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 def bench_robot(robot: Robot, steps: int = 2000, batch_steps: int = 200,
                 batch_sizes: Sequence[int] = BATCH_SIZES, threads: int = 2) -> dict[str, Any]:
     """All figures for one arm (``*_us``: microseconds; ``*_ns``: nanoseconds)."""
-    from .batch import members_for_seeds, run_batch
+    from .batch import BatchMember, run_batch
     from .controllers.neural import NeuralController
     from .plant import Plant
     from .references import StepReference
-    from .runs import mass_matrix
+    from .runs import run_seeds
     from .simulation import SimulationConfig, simulate
     from .tuning import design_gains
 
@@ -58,7 +59,7 @@ def bench_robot(robot: Robot, steps: int = 2000, batch_steps: int = 200,
         for _ in range(steps):
             pin.aba(model, data, q0, v0, tau0)
 
-    design = design_gains(mass_matrix(robot, q0), dt)
+    design = design_gains(robot.mass_matrix(q0), dt)
     kp, kd = design.kp, design.kd
 
     def floor_loop() -> None:
@@ -88,8 +89,9 @@ def bench_robot(robot: Robot, steps: int = 2000, batch_steps: int = 200,
     }
     batch, setup = {}, {}
     for size in batch_sizes:
-        members = members_for_seeds(tuple(q0), tuple(q_ref), range(size),
-                                    neural=design.neural)
+        members = [BatchMember(tuple(q0), tuple(q_ref),
+                               replace(design.neural, seed=run_seeds(seed)[1]))
+                   for seed in range(size)]
         runs = [run_batch(robot, members, duration=(batch_steps - 1) * dt, dt=dt,
                           threads=threads) for _ in range(3)]
         best = min(runs, key=lambda r: r.wall_time - r.setup_time)

@@ -12,19 +12,27 @@ import importlib.metadata
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from .exceptions import RncError, UnknownNameError
-from .robot import PAPER_GRAVITY
+import numpy as np
 
-if TYPE_CHECKING:
-    from .robot import Robot
+from .exceptions import RobotDataNotFoundError, UnknownNameError
+from .robot import STANDARD_GRAVITY, Robot
 
 ERD_DISTRIBUTION = "example-robot-data"
 
+#: Folder of the URDFs shipped with rnc (the repository's ``robots/``).
+ROBOTS_DIR = Path(__file__).resolve().parents[1] / "robots"
 
-class RobotDataNotFoundError(RncError, FileNotFoundError):
-    """example-robot-data's files are not installed."""
+#: The paper's 3-DOF arm (Table 1).
+TABLE1_URDF = ROBOTS_DIR / "table1_arm.urdf"
+
+#: The paper's gravity (eq. 26), used with the Table 1 arm [m/s^2].
+PAPER_GRAVITY = (0.0, 0.0, -9.8062)
+
+#: Initial joint positions theta_i of the paper's section V [rad].
+PAPER_Q0 = (np.pi / 2, 0.0, 0.0)
+#: Desired joint positions theta_ref of the paper's section V [rad].
+PAPER_QREF = (0.0, -np.pi / 2, np.pi / 4)
 
 
 @functools.lru_cache(maxsize=1)
@@ -62,6 +70,8 @@ class RobotEntry:
         description: one line for people.
         lock_joints: joints locked by default (grippers, fingers), with their values.
         gravity: gravity [m/s^2], or None for the standard 9.81.
+        poses: the arm's default (q0, q_ref) for runs [rad] (``Robot.default_poses``), or
+            None for poses derived from its limits.
     """
 
     name: str
@@ -70,19 +80,16 @@ class RobotEntry:
     description: str
     lock_joints: Mapping[str, float] = field(default_factory=dict)
     gravity: tuple[float, float, float] | None = None
+    poses: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
     def urdf_path(self) -> Path:
         """Where the URDF is on this machine."""
         if self.source == "rnc":
-            from .robot import ROBOTS_DIR
-
             return ROBOTS_DIR / self.path
         return example_robot_data_share() / "example-robot-data" / "robots" / self.path
 
     def load(self, lock_joints: Mapping[str, float] | Sequence[str] | None = None) -> Robot:
         """Load the arm; ``lock_joints`` None uses the entry's default locks."""
-        from .robot import STANDARD_GRAVITY, Robot
-
         package_dirs = [] if self.source == "rnc" else [example_robot_data_share()]
         robot = Robot.from_urdf(
             self.urdf_path(), package_dirs=package_dirs,
@@ -90,6 +97,7 @@ class RobotEntry:
             lock_joints=dict(self.lock_joints) if lock_joints is None else lock_joints,
         )
         robot.name = self.name
+        robot.default_poses = self.poses
         return robot
 
 
@@ -100,8 +108,9 @@ def _erd(name: str, path: str, description: str, **locks: float) -> RobotEntry:
 ROBOTS: dict[str, RobotEntry] = {
     entry.name: entry
     for entry in (
-        RobotEntry("table1", "rnc", "table1_arm.urdf",
-                   "the paper's 3-DOF arm (Table 1)", gravity=PAPER_GRAVITY),
+        RobotEntry("table1", "rnc", TABLE1_URDF.name,
+                   "the paper's 3-DOF arm (Table 1)", gravity=PAPER_GRAVITY,
+                   poses=(PAPER_Q0, PAPER_QREF)),
         _erd("double_pendulum", "double_pendulum_description/urdf/double_pendulum.urdf",
              "2-DOF double pendulum"),
         _erd("twodof", "asr_twodof_description/urdf/TwoDofs.urdf", "ASR 2-DOF planar arm"),
@@ -127,11 +136,10 @@ ROBOTS: dict[str, RobotEntry] = {
 
 #: Serial arms of example-robot-data that rnc refuses, and why.
 REFUSED = {
-    "kinova": "its three finger joints are continuous (nq != nv)",
+    "kinova": "three of its arm joints (j2s6s200_joint_1, _4, _6) are continuous (nq != nv)",
     "double_pendulum_continuous": "continuous joints (nq != nv)",
     "so100": "a link and a joint are both named 'gripper', so Pinocchio's buildReducedModel "
              "cannot lock the gripper",
-    "so101": "as so100",
 }
 
 

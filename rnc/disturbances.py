@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,3 +74,27 @@ class LoadChange:
             raise ConfigError(f"load change mass must be > 0 [kg], got {self.mass}")
         if not (np.isfinite(self.time) and self.time >= 0.0):
             raise ConfigError(f"load change time must be >= 0 [s], got {self.time}")
+
+
+class LoadSchedule:
+    """The load changes of one run, handed out in time order as their periods start.
+
+    Args:
+        changes: the run's load changes.
+    """
+
+    def __init__(self, changes: Iterable[LoadChange]) -> None:
+        self._pending = sorted(changes, key=lambda change: change.time)
+
+    @property
+    def next_time(self) -> float:
+        """Time of the next change [s], infinity when none is left."""
+        return self._pending[0].time if self._pending else float("inf")
+
+    def due(self, t: float, dt: float) -> list[LoadChange]:
+        """The changes that act from the period starting at ``t`` [s] (period ``dt`` [s])."""
+        due = []
+        # A change at t acts from that period on, whatever the round-off of k * dt.
+        while self._pending and self._pending[0].time <= t + 1e-9 * dt:
+            due.append(self._pending.pop(0))
+        return due

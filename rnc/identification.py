@@ -35,7 +35,7 @@ def identify_inertia(
     plant: Plant,
     pulse_fraction: float = 0.05,
     min_pulse: float = 0.1,
-    repeats: int = 8,
+    repeats: int = 32,
     floor: float = 1e-3,
 ) -> InertiaEstimate:
     """Estimate M at the plant's current pose from measured accelerations alone.

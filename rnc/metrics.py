@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 
@@ -38,16 +40,46 @@ def settling_time(t: np.ndarray, error: np.ndarray, band: float = 0.02) -> float
     error = np.abs(np.asarray(error))
     if len(t) == 0:
         return None
-    initial = error[0]
-    scale = np.where(initial > 1e-9, initial, initial.max())
-    limit = band * np.maximum(scale, 1e-12)
-    outside = np.any(error > limit, axis=1)
+    outside = np.any(error > settling_band(error[0], band), axis=1)
     if outside[-1]:
         return None
     if not outside.any():
         return float(t[0])
     last_outside = int(np.flatnonzero(outside)[-1])
     return float(t[last_outside + 1])
+
+
+def settling_band(initial_error: np.ndarray, band: float = 0.02) -> np.ndarray:
+    """Per joint, the error it must stay within to count as settled [rad].
+
+    ``band`` times the joint's initial error; a joint that starts on target (below 1e-9)
+    gets ``band`` times the largest initial error of its run.
+
+    Args:
+        initial_error: |phi| at the start, (..., d) [rad].
+        band: the share of the initial error.
+    """
+    initial = np.abs(np.asarray(initial_error))
+    scale = np.where(initial > 1e-9, initial, initial.max(axis=-1, keepdims=True))
+    return band * np.maximum(scale, 1e-12)
+
+
+def scalar_metrics(summary: dict[str, Any]) -> dict[str, Any]:
+    """One number per metric from a run summary (table rows, CSV rows, sweeps).
+
+    Args:
+        summary: a run's summary (:meth:`rnc.rollout.Rollout.summary` or a batch member's).
+    """
+    return {
+        "diverged": summary["diverged"], "stop_reason": summary["stop_reason"],
+        "max_final_error_rad": max(summary.get("final_error_rad") or [np.inf]),
+        "rms_error_rad": float(np.linalg.norm(summary.get("rms_error_rad") or [])),
+        "rms_error_last_second_rad": float(np.linalg.norm(
+            summary.get("rms_error_last_second_rad") or [])),
+        "settling_time_s": summary.get("settling_time_s"),
+        "effort_rms_N_m": summary.get("effort_rms_N_m"),
+        "E_U": summary.get("E_U"),
+    }
 
 
 def increases(values: np.ndarray) -> int:

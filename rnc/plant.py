@@ -9,7 +9,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from .disturbances import LoadChange, TorqueNoise
+from .disturbances import LoadChange, LoadSchedule, TorqueNoise
 from .exceptions import ConfigError
 from .robot import Robot
 
@@ -84,7 +84,7 @@ class Plant:
         self.q = self._vector(q0, "q0", self.robot.neutral())
         self.v = self._vector(v0, "v0", np.zeros(self.model.nv))
         self.steps = 0
-        self._pending = sorted(self.config.load_changes, key=lambda change: change.time)
+        self._schedule = LoadSchedule(self.config.load_changes)
         self._initial_robot = self.robot.copy()
         #: (step index, link, mass) of every load change applied so far
         self.applied_changes: list[tuple[int, str, float]] = []
@@ -112,8 +112,7 @@ class Plant:
             bad = [n for n, x in zip(self.robot.joint_names, tau, strict=True)
                    if not np.isfinite(x)]
             raise ConfigError(f"tau must be finite; non-finite for joints {bad}")
-        while self._pending and self._pending[0].time <= self.t + 1e-9 * self.config.dt:
-            change = self._pending.pop(0)
+        for change in self._schedule.due(self.t, self.config.dt):
             self.robot.set_link_mass(change.link, change.mass)
             self.applied_changes.append((self.steps, change.link, change.mass))
         if self.config.noise is not None and self._noise_rng is not None:

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ._io import write_atomic
-from .exceptions import RncError
+from .exceptions import ReplayError, RncError
 from .robot import Robot
 from .rollout import Rollout
 
@@ -48,10 +48,6 @@ PAGE = """<!DOCTYPE html>
   </body>
 </html>
 """
-
-
-class ReplayError(RncError, RuntimeError):
-    """The replay could not be exported (meshcat missing, a mesh unreadable, ...)."""
 
 
 @dataclass(frozen=True)

@@ -10,33 +10,27 @@ import numpy as np
 import pinocchio as pin
 import yourdfpy
 
-from ._urdf_check import UrdfLimits, check_urdf
 from .exceptions import ConfigError, InvalidUrdfError, UnknownNameError
-
-#: Folder of the URDFs shipped with rnc (the repository's ``robots/``).
-ROBOTS_DIR = Path(__file__).resolve().parents[1] / "robots"
-
-#: The paper's 3-DOF arm (Table 1).
-TABLE1_URDF = ROBOTS_DIR / "table1_arm.urdf"
+from .urdf_validation import UrdfLimits, check_urdf
 
 #: Standard gravity used by Pinocchio and most URDF tools [m/s^2].
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)
-
-#: The paper's gravity (eq. 26), used with the Table 1 arm [m/s^2].
-PAPER_GRAVITY = (0.0, 0.0, -9.8062)
 
 
 class Robot:
     """A fixed-base arm: a Pinocchio model, its visual geometry and per-link inertials.
 
-    Build one with :meth:`from_urdf` (or :meth:`table1` for the paper's arm). Joint-space
-    quantities follow Pinocchio's model order, which for a serial chain is the chain order.
+    Build one with :meth:`from_urdf`, or by name with :func:`rnc.catalog.load_robot`
+    (``load_robot("table1")`` for the paper's arm). Joint-space quantities follow
+    Pinocchio's model order, which for a serial chain is the chain order.
 
     Attributes:
         model: the Pinocchio model (ground-truth dynamics).
         name: the robot's name from the URDF.
         urdf_path: the file it was loaded from.
         package_dirs: folders searched for ``package://`` mesh paths.
+        default_poses: the (q0, q_ref) runs use when none is given [rad] (the catalog sets
+            the paper's for the Table 1 arm), or None for poses derived from the limits.
     """
 
     def __init__(
@@ -58,6 +52,7 @@ class Robot:
         self._full_model = full_model if full_model is not None else model
         self._link_inertias = dict(link_inertias)
         self._visual_model: pin.GeometryModel | None = None
+        self.default_poses: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
     @classmethod
     def from_urdf(
@@ -85,7 +80,7 @@ class Robot:
 
         Raises:
             UrdfNotFoundError: the file does not exist.
-            InvalidUrdfError: the validation gate (``rnc._urdf_check``) found problems
+            InvalidUrdfError: the validation gate (:mod:`rnc.urdf_validation`) found problems
                 (all are listed), Pinocchio refused the file, or it has no actuated joint.
             UnknownNameError: a joint to lock does not exist.
         """
@@ -137,26 +132,6 @@ class Robot:
         robot.gravity = np.asarray(gravity, dtype=float)
         return robot
 
-    @classmethod
-    def from_example_robot_data(
-        cls, name: str, *, lock_joints: Mapping[str, float] | Sequence[str] | None = None
-    ) -> Robot:
-        """Load a serial arm shipped by example-robot-data (``rnc robots`` lists them).
-
-        Args:
-            name: the arm's name in rnc's catalog, e.g. ``ur5``, ``panda``.
-            lock_joints: joints to lock; None uses the catalog's default (Panda's fingers).
-        """
-        from .catalog import get_entry
-
-        entry = get_entry(name)
-        return entry.load(lock_joints=lock_joints)
-
-    @classmethod
-    def table1(cls) -> Robot:
-        """The paper's 3-DOF arm (Table 1), with the paper's gravity 9.8062 m/s^2 (eq. 26)."""
-        return cls.from_urdf(TABLE1_URDF, gravity=PAPER_GRAVITY)
-
     def copy(self) -> Robot:
         """An independent copy: mass changes on it leave this robot untouched."""
         robot = Robot(
@@ -169,6 +144,7 @@ class Robot:
             full_model=self._full_model,
         )
         robot._visual_model = self._visual_model
+        robot.default_poses = self.default_poses
         return robot
 
     def description(self) -> dict[str, Any]:
@@ -236,6 +212,11 @@ class Robot:
         if value.shape != (3,) or not np.all(np.isfinite(value)):
             raise ConfigError(f"gravity must be 3 finite numbers [m/s^2], got {value!r}")
         self.model.gravity.linear = value
+
+    def mass_matrix(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+        """The joint-space inertia M(q) of the model in force now, symmetric [kg m^2]."""
+        matrix = pin.crba(self.model, self.model.createData(), np.asarray(q, dtype=float))
+        return np.triu(matrix) + np.triu(matrix, 1).T
 
     def neutral(self) -> np.ndarray:
         """The neutral configuration (zero for revolute and prismatic joints)."""
@@ -328,7 +309,11 @@ def _lock_ids(model: pin.Model, locks: Mapping[str, float]) -> tuple[list[int], 
 
 def _reduced_model(model: pin.Model, locks: Mapping[str, float]) -> pin.Model:
     ids, q = _lock_ids(model, locks)
-    return pin.buildReducedModel(model, ids, q)
+    try:
+        return pin.buildReducedModel(model, ids, q)
+    except (RuntimeError, ValueError) as error:
+        raise InvalidUrdfError(
+            f"Pinocchio could not lock joints {sorted(locks)} ({error})") from error
 
 
 def _link_inertias(path: Path) -> dict[str, pin.Inertia]:

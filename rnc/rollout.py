@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -11,6 +12,7 @@ import numpy as np
 
 from . import metrics
 from ._io import write_npz
+from .exceptions import RunFileError
 
 _ARRAYS = ("t", "q", "v", "a", "u", "u_nc", "disturbance", "lyapunov", "q_ref", "v_ref",
            "a_ref", "u_rob", "tau_ref")
@@ -174,7 +176,21 @@ class Rollout:
 
     @classmethod
     def load(cls, path: str | Path) -> Rollout:
-        """Read a rollout written by :meth:`save`."""
+        """Read a rollout written by :meth:`save`.
+
+        Raises:
+            RunFileError: no such file, or not a run file rnc wrote.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise RunFileError(f"no such run file: {path}")
+        try:
+            return cls._read(path)
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as error:
+            raise RunFileError(f"{path}: not a run file written by rnc ({error})") from error
+
+    @classmethod
+    def _read(cls, path: Path) -> Rollout:
         with np.load(path, allow_pickle=False) as data:
             kwargs: dict[str, Any] = {name: data[name] for name in _ARRAYS}
             kwargs["joint_names"] = tuple(str(s) for s in data["joint_names"])

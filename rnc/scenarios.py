@@ -1,24 +1,18 @@
-"""The paper's three simulation cases (section V), as data."""
+"""The paper's three simulation cases (section V), as data that makes run specs."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields
+from typing import Any
 
-import numpy as np
-
-from .controllers.neural import NeuralConfig, NeuralController
-from .disturbances import LoadChange, TorqueNoise
+from .catalog import PAPER_Q0, PAPER_QREF, load_robot
+from .controllers.neural import NeuralConfig
+from .disturbances import LoadChange
 from .exceptions import UnknownNameError
-from .plant import Integrator, Plant, PlantConfig
-from .references import step_reference
-from .robot import PAPER_GRAVITY, Robot
+from .plant import Integrator, Plant
+from .robot import Robot
 from .rollout import Rollout
-from .simulation import SimulationConfig, simulate
-
-#: Initial joint positions theta_i of section V [rad].
-PAPER_Q0 = (np.pi / 2, 0.0, 0.0)
-#: Desired joint positions theta_ref of section V [rad].
-PAPER_QREF = (0.0, -np.pi / 2, np.pi / 4)
+from .runs import RunSpec, execute
 
 
 @dataclass(frozen=True)
@@ -45,17 +39,20 @@ class Scenario:
     paper_e_u: float = float("nan")
     paper_final_u: tuple[float, ...] = ()
 
-    def plant_config(self, *, duration: float, dt: float, seed: int, substeps: int = 1,
-                     integrator: Integrator = "semi_implicit_euler") -> PlantConfig:
-        """The plant of this case for a run of ``duration`` [s] at period ``dt`` [s]."""
-        changes: tuple[LoadChange, ...] = ()
+    def run_spec(self, *, duration: float = 10.0, dt: float = 1e-3, seed: int = 0,
+                 substeps: int = 1, integrator: Integrator = "semi_implicit_euler",
+                 neural_overrides: Any = ()) -> RunSpec:
+        """The run of this case on the Table 1 arm: the paper's poses, its gains and law
+        (``neural_overrides`` changes NeuralConfig fields), for ``duration`` [s] at period
+        ``dt`` [s]."""
+        loads: tuple[LoadChange, ...] = ()
         if self.load_link is not None:
-            changes = (LoadChange(self.load_link, self.load_mass,
-                                  self.load_time_fraction * duration),)
-        return PlantConfig(
-            dt=dt, substeps=substeps, integrator=integrator, gravity=PAPER_GRAVITY,
-            noise=TorqueNoise(self.noise_amplitude, seed=seed), load_changes=changes,
-        )
+            loads = (LoadChange(self.load_link, self.load_mass,
+                                self.load_time_fraction * duration),)
+        return RunSpec(controller="nc", q0=PAPER_Q0, q_ref=PAPER_QREF, reference="step",
+                       duration=duration, dt=dt, substeps=substeps, integrator=integrator,
+                       noise=self.noise_amplitude, loads=loads, gains="paper", seed=seed,
+                       neural_overrides=neural_overrides)
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -83,10 +80,9 @@ def get_scenario(name: str) -> Scenario:
     return SCENARIOS[name]
 
 
-def seeds(seed: int) -> tuple[int, int]:
-    """Independent (noise, weights) seeds derived from one run seed."""
-    noise, weights = np.random.SeedSequence(seed).spawn(2)
-    return int(noise.generate_state(1)[0]), int(weights.generate_state(1)[0])
+def neural_overrides(config: NeuralConfig) -> dict[str, Any]:
+    """The fields that make the paper's law ``config`` (all but the weight seed)."""
+    return {f.name: getattr(config, f.name) for f in fields(config) if f.name != "seed"}
 
 
 def run_scenario(
@@ -101,13 +97,13 @@ def run_scenario(
     integrator: Integrator = "semi_implicit_euler",
     progress: bool = False,
 ) -> tuple[Rollout, Plant]:
-    """Run the neural controller through one paper case on the Table 1 arm.
+    """Run the neural controller through one paper case (:func:`rnc.runs.execute`).
 
     Args:
         scenario: the case or its name.
         robot: the arm (default: the Table 1 arm).
-        neural: the controller's constants; its ``seed`` is replaced by one derived from
-            ``seed``.
+        neural: the controller's constants (default: the paper's); its ``seed`` is
+            replaced by one derived from ``seed``.
         duration: t_f [s].
         dt: control period [s].
         seed: run seed; the noise and the initial weights get independent seeds from it.
@@ -120,17 +116,9 @@ def run_scenario(
     """
     if isinstance(scenario, str):
         scenario = get_scenario(scenario)
-    robot = robot or Robot.table1()
-    noise_seed, weight_seed = seeds(seed)
-    plant = Plant(
-        robot,
-        scenario.plant_config(duration=duration, dt=dt, seed=noise_seed, substeps=substeps,
-                              integrator=integrator),
-        q0=PAPER_Q0,
-    )
-    controller = NeuralController(robot.nv, replace(neural or NeuralConfig(), seed=weight_seed))
-    rollout = simulate(
-        plant, controller, step_reference(PAPER_QREF),
-        SimulationConfig(duration=duration, progress=progress, label=scenario.name),
-    )
-    return rollout, plant
+    spec = scenario.run_spec(duration=duration, dt=dt, seed=seed, substeps=substeps,
+                             integrator=integrator,
+                             neural_overrides=neural_overrides(neural or NeuralConfig()))
+    result = execute(robot or load_robot("table1"), spec, progress=progress,
+                     label=scenario.name)
+    return result.rollout, result.plant

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .controllers.controller import Controller
-from .exceptions import ConfigError, RncError
+from .exceptions import ConfigError, SingularJacobianError
 from .plant import Plant
 from .references import Reference
 from .rollout import Rollout
@@ -113,7 +113,7 @@ def simulate(
             q_ref, v_ref, a_ref = reference(t)
             try:
                 u = np.asarray(controller.step(t, q, v, q_ref, v_ref, a_ref), dtype=float)
-            except (RncError, ArithmeticError, np.linalg.LinAlgError) as error:
+            except SingularJacobianError as error:
                 reason, status = f"controller failed at t = {t:.4f} s: {error}", "diverged"
                 break
             reason = divergence_reason(u, config.max_torque, "torque U", names, t)

@@ -29,14 +29,18 @@ exp(-min_decay_rate dt).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .controllers._gains import gain_matrix
+from .controllers.gains import gain_matrix
 from .controllers.neural import NeuralConfig
-from .exceptions import ConfigError
+from .exceptions import ConfigError, UnknownNameError
+from .identification import identify_inertia
+from .plant import Plant, PlantConfig
+from .references import Reference
+from .robot import Robot
 
 #: Bandwidths tried, fastest first [rad/s].
 BANDWIDTHS = (40.0, 30.0, 25.0, 20.0, 15.0, 10.0, 7.0, 5.0, 3.0, 2.0)
@@ -244,6 +248,66 @@ def design_gains(
         kd=np.asarray(config.lambda1), bandwidth=p, ratio=ratio, beta=chosen,
         spectral_radius=radius, required_radius=required, inertia=inertia, source=source,
         samples=len(checks), tried=tuple(tried))
+
+
+@dataclass(frozen=True)
+class DesignTask:
+    """What a gain design may look at: the arm, the run's start, reference and plant.
+
+    Attributes:
+        robot: the arm (only model-based designs read its model).
+        q0: initial positions [rad].
+        reference: the desired motion.
+        duration: t_f [s].
+        plant_config: the run's plant (period, integrator, noise); identification runs on
+            a plant of its own with these settings and no load change.
+        options: the design's choices.
+    """
+
+    robot: Robot
+    q0: np.ndarray
+    reference: Reference
+    duration: float
+    plant_config: PlantConfig
+    options: DesignOptions = field(default_factory=DesignOptions)
+
+
+def design_identified(task: DesignTask) -> GainDesign:
+    """``auto``: gains from an inertia identified by torque pulses at q0 (model-free)."""
+    probe = Plant(task.robot, replace(task.plant_config, load_changes=()), q0=task.q0)
+    estimate = identify_inertia(probe)
+    return design_gains(estimate.inertia, task.plant_config.dt, options=task.options,
+                        source="identified (torque pulses)")
+
+
+def design_model(task: DesignTask) -> GainDesign:
+    """``model``: gains from Pinocchio's mass matrix, checked at 11 poses along the reference."""
+    poses = [task.reference(t)[0] for t in np.linspace(0.0, task.duration, 11)]
+    samples = [task.robot.mass_matrix(q) for q in [*poses, task.q0]]
+    return design_gains(task.robot.mass_matrix(task.q0), task.plant_config.dt,
+                        samples=samples, options=task.options,
+                        source="model (Pinocchio mass matrix)")
+
+
+def design_paper(task: DesignTask) -> GainDesign:
+    """``paper``: the paper's constants, checked on the sampled loop at M(q0)."""
+    return paper_design(task.robot.nv, task.plant_config.dt, task.robot.mass_matrix(task.q0))
+
+
+#: Gain designs by name: ``rnc run --gains NAME``, sweeps and every other command.
+GAIN_DESIGNS: dict[str, Callable[[DesignTask], GainDesign]] = {
+    "auto": design_identified, "model": design_model, "paper": design_paper}
+
+
+def get_design(name: str) -> Callable[[DesignTask], GainDesign]:
+    """The gain design called ``name``.
+
+    Raises:
+        UnknownNameError: no such design.
+    """
+    if name not in GAIN_DESIGNS:
+        raise UnknownNameError("gain design", name, GAIN_DESIGNS)
+    return GAIN_DESIGNS[name]
 
 
 def paper_design(dof: int, dt: float, inertia: np.ndarray | None = None) -> GainDesign:

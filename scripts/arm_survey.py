@@ -19,7 +19,7 @@ import json
 import numpy as np
 
 from rnc.catalog import ROBOTS, load_robot
-from rnc.runs import RunSpec, default_q0, execute, mass_matrix
+from rnc.runs import RunSpec, default_q0, execute
 
 
 def main() -> None:
@@ -31,7 +31,7 @@ def main() -> None:
     args = parser.parse_args()
     for name in args.robots:
         robot = load_robot(name)
-        noise = tuple(5.0 * np.diag(mass_matrix(robot, default_q0(robot))))
+        noise = tuple(5.0 * np.diag(robot.mass_matrix(default_q0(robot))))
         cases = {"step": RunSpec(gains=args.gains, duration=args.duration),
                  "step+noise": RunSpec(gains=args.gains, duration=args.duration, noise=noise),
                  "quintic": RunSpec(gains=args.gains, duration=args.duration,

@@ -3,7 +3,7 @@
 
 import sys
 
-from rnc.__main__ import main
+from rnc.cli import main
 
 if __name__ == "__main__":
     sys.exit(main(["bench", *sys.argv[1:]]))

@@ -8,6 +8,6 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 @pytest.fixture(scope="session")
 def table1():
-    from rnc.robot import Robot
+    from rnc.catalog import load_robot
 
-    return Robot.table1()
+    return load_robot("table1")

@@ -7,13 +7,13 @@ import pinocchio as pin
 import pytest
 
 from rnc.catalog import load_robot
-from rnc.controllers._gains import gain_matrix
+from rnc.controllers.gains import gain_matrix
 from rnc.controllers.computed_torque import ComputedTorqueController
 from rnc.controllers.neural import NeuralController, network_output
 from rnc.identification import identify_inertia
 from rnc.plant import Plant
 from rnc.references import StepReference
-from rnc.runs import RunSpec, default_q0, default_qref, execute, mass_matrix
+from rnc.runs import RunSpec, default_q0, default_qref, execute
 from rnc.simulation import SimulationConfig, simulate
 from rnc.tuning import design_gains, sampled_loop_matrix
 
@@ -28,7 +28,7 @@ def test_identified_inertia_matches_pinocchio(name):
     robot = load_robot(name)
     q0 = default_q0(robot)
     estimate = identify_inertia(Plant(robot, q0=q0))
-    true = mass_matrix(robot, q0)
+    true = robot.mass_matrix(q0)
     assert np.linalg.norm(estimate.inertia - true) / np.linalg.norm(true) < 0.10
     np.testing.assert_allclose(np.diag(estimate.inertia), np.diag(true), rtol=0.10)
 
@@ -45,7 +45,7 @@ def test_linearised_prediction_agrees_with_simulation(arm):
     d = arm.nv
     q0 = default_q0(arm)
     q_ref = q0 + 0.01 * np.where(np.arange(d) % 2 == 0, 1.0, -1.0)
-    design = design_gains(mass_matrix(arm, q0), 1e-3)
+    design = design_gains(arm.mass_matrix(q0), 1e-3)
     config = replace(design.neural, seed=3)
     rollout = simulate(Plant(arm, q0=q0), NeuralController(d, config),
                        StepReference(tuple(q_ref)), SimulationConfig(duration=3.0))
@@ -57,9 +57,9 @@ def test_linearised_prediction_agrees_with_simulation(arm):
     eps = 1e-6
     stiffness = np.column_stack([(gravity(q_ref + eps * e) - gravity(q_ref - eps * e)) / (2 * eps)
                                  for e in np.eye(d)])
-    a = sampled_loop_matrix(mass_matrix(arm, q_ref), config, 1e-3, stiffness)
+    a = sampled_loop_matrix(arm.mass_matrix(q_ref), config, 1e-3, stiffness)
     net = NeuralController(d, config)
-    c0 = network_output(net.w1, net.w2, np.concatenate([q0, np.zeros(d)])) - gravity(q_ref)
+    c0 = network_output(net.w1, net.w2, np.concatenate([q0, np.zeros(d)]))[0] - gravity(q_ref)
     dq = q0 - q_ref
     z = np.concatenate([dq, np.zeros(d), c0, np.zeros(d),
                         c0 - gain_matrix(config.lambda2, d, "lambda2") @ dq])
@@ -76,7 +76,7 @@ def test_linearised_prediction_agrees_with_simulation(arm):
 def test_neural_controller_converges_with_defaults(arm, noisy):
     noise = 0.0
     if noisy:  # noise scaled to the arm: alone it would accelerate each joint by <= 5 rad/s^2
-        noise = tuple(5.0 * np.diag(mass_matrix(arm, default_q0(arm))))
+        noise = tuple(5.0 * np.diag(arm.mass_matrix(default_q0(arm))))
     result = execute(arm, RunSpec(noise=noise, duration=10.0))
     assert not result.rollout.diverged, result.rollout.stop_reason
     assert result.rollout.final_error().max() < 1e-2

@@ -8,10 +8,12 @@ from pathlib import Path
 
 import pytest
 
-from rnc.__main__ import main
-from rnc._urdf_check import UrdfLimits, UrdfTooLargeError, UrdfValidationError, check_urdf
+from rnc.cli import main
+from rnc.exceptions import UrdfTooLargeError, UrdfValidationError
+from rnc.urdf_validation import UrdfLimits, check_urdf
 from rnc.exceptions import InvalidUrdfError
-from rnc.robot import TABLE1_URDF, Robot
+from rnc.catalog import TABLE1_URDF
+from rnc.robot import Robot
 
 CORPUS = Path(__file__).parent / "data" / "bad_urdf"
 

@@ -1,12 +1,16 @@
 """Loading arms by name and from files: catalog, locked joints, refusals."""
 
+import xml.etree.ElementTree as ET
+
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from rnc.catalog import REFUSED, ROBOTS, example_robot_data_share, load_robot
 from rnc.exceptions import InvalidUrdfError, UnknownNameError
 from rnc.plant import Plant
-from rnc.robot import TABLE1_URDF, Robot
+from rnc.catalog import TABLE1_URDF
+from rnc.robot import Robot
 
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
@@ -82,5 +86,93 @@ def test_prismatic_joint_is_handled(tmp_path):
     assert robot.nv == 1
 
 
-def test_refusals_are_explained():
-    assert "kinova" in REFUSED and all(REFUSED.values())
+LOCKING = sorted(name for name, entry in ROBOTS.items() if entry.lock_joints)
+
+
+def test_catalog_locks_what_its_descriptions_say():
+    assert LOCKING == ["panda", "talos_left_arm", "z1"]
+    for name, entry in ROBOTS.items():
+        assert ("locked" in entry.description) == bool(entry.lock_joints), name
+
+
+@pytest.mark.parametrize("name", LOCKING)
+def test_default_locks_really_lock(name):
+    """Checked against Pinocchio's full model of the same file, built here directly."""
+    entry = ROBOTS[name]
+    robot = load_robot(name)
+    full = pin.buildModelFromUrdf(str(entry.urdf_path()))
+    full_names = [full.names[j] for j in range(1, full.njoints)]
+    assert set(entry.lock_joints) <= set(full_names)
+    assert robot.locked_joints == dict(entry.lock_joints)
+    assert robot.joint_names == [n for n in full_names if n not in entry.lock_joints]
+    assert robot.nv == robot.nq == full.nv - len(entry.lock_joints)
+    # The reduced model is the full one with the locked joints held at their values.
+    rng = np.random.default_rng(85)
+    q = rng.uniform(np.maximum(robot.lower_limits, -2.0), np.minimum(robot.upper_limits, 2.0))
+    q_full = pin.neutral(full)
+    for joint, value in zip(robot.joint_names, q, strict=True):
+        q_full[full.idx_qs[full.getJointId(joint)]] = value
+    for joint, value in entry.lock_joints.items():
+        q_full[full.idx_qs[full.getJointId(joint)]] = value
+    data, full_data = robot.model.createData(), full.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    pin.framesForwardKinematics(full, full_data, q_full)
+    for i, frame in enumerate(robot.model.frames):
+        if frame.type == pin.FrameType.BODY:
+            j = full.getFrameId(frame.name, pin.FrameType.BODY)
+            assert data.oMf[i].isApprox(full_data.oMf[j], 1e-12), frame.name
+    np.testing.assert_allclose(pin.computeTotalMass(robot.model), pin.computeTotalMass(full),
+                               rtol=1e-12)
+
+
+#: Where each refused arm's URDF is, and what loading it should lock.
+REFUSED_FILES = {
+    "kinova": ("kinova_description/robots/kinova.urdf", None),
+    "double_pendulum_continuous": (
+        "double_pendulum_description/urdf/double_pendulum_continuous.urdf", None),
+    "so100": ("so_arm_description/urdf/so100.urdf", ["gripper"]),
+}
+
+
+def _refused_path(name):
+    path = REFUSED_FILES.get(name, ("so_arm_description/urdf/so101.urdf",))[0]
+    return example_robot_data_share() / "example-robot-data" / "robots" / path
+
+
+def test_every_refusal_is_explained_and_not_listed():
+    assert set(REFUSED) == set(REFUSED_FILES)
+    for name, reason in REFUSED.items():
+        assert reason and name not in ROBOTS
+        with pytest.raises(UnknownNameError, match="valid robots"):
+            load_robot(name)
+
+
+def test_kinova_and_double_pendulum_continuous_are_refused_for_continuous_joints():
+    share = example_robot_data_share()
+    with pytest.raises(InvalidUrdfError, match="continuous") as info:
+        Robot.from_urdf(_refused_path("kinova"), package_dirs=[share])
+    assert str(info.value).count("(continuous)") == 3  # "its three ... joints"
+    with pytest.raises(InvalidUrdfError, match=r"joint1 \(continuous\), joint2 \(continuous\)"):
+        Robot.from_urdf(_refused_path("double_pendulum_continuous"), package_dirs=[share])
+
+
+def test_kinova_continuous_joints_are_the_ones_refused():
+    root = ET.parse(_refused_path("kinova")).getroot()
+    continuous = [j.get("name") for j in root.iter("joint") if j.get("type") == "continuous"]
+    assert continuous == ["j2s6s200_joint_1", "j2s6s200_joint_4", "j2s6s200_joint_6"]
+    assert all(name.rsplit("_", 1)[1] in REFUSED["kinova"] for name in continuous)
+
+
+def test_so100_gripper_cannot_be_locked_and_says_so():
+    share = example_robot_data_share()
+    free = Robot.from_urdf(_refused_path("so100"), package_dirs=[share])
+    assert "gripper" in free.joint_names and "gripper" in free.link_names  # the clash
+    with pytest.raises(InvalidUrdfError, match="could not lock joints.*gripper"):
+        Robot.from_urdf(_refused_path("so100"), package_dirs=[share], lock_joints=["gripper"])
+
+
+def test_so101_is_not_refused_its_gripper_locks():
+    """so101's gripper link is 'gripper_link': no clash, so it is not in REFUSED."""
+    robot = Robot.from_urdf(_refused_path("so101"), package_dirs=[example_robot_data_share()],
+                            lock_joints=["gripper"])
+    assert "gripper" not in robot.joint_names and robot.nv == 5

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from rnc.__main__ import main
+from rnc.cli import main
 from rnc.rollout import Rollout
 
 FIELDS = ("diverged", "final_error_rad", "rms_error_last_second_rad", "settling_time_s", "E_U",
@@ -80,7 +80,7 @@ def test_run_writes_summary_npz_and_figure(tmp_path):
 
 
 def test_run_urdf_with_locks_and_paper_gains(tmp_path):
-    from rnc.robot import TABLE1_URDF
+    from rnc.catalog import TABLE1_URDF
 
     out = tmp_path / "urdf"
     assert main(["run", "--urdf", str(TABLE1_URDF), "--lock-joints", "joint1=0.3",

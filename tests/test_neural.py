@@ -1,5 +1,10 @@
-"""The neural controller: eq. 8 and its Jacobians, the pseudo-inverse, the law, blindness."""
+"""The neural controller: eq. 8 and its Jacobians, the pseudo-inverse, the law, blindness.
 
+The reference route (tests/neural_reference.py) forms dU_NC/dW explicitly and inverts it
+by eq. 19; rnc's law never forms it (Woodbury on J J^T). Both must agree.
+"""
+
+import importlib
 import json
 import subprocess
 import sys
@@ -7,17 +12,14 @@ import textwrap
 
 import numpy as np
 import pytest
+from neural_reference import ReferenceController, flat, jacobians, output, pseudo_inverse, unflat
 
-from rnc.controllers.neural import (
-    NeuralConfig,
-    NeuralController,
-    SingularJacobianError,
-    network_jacobians,
-    network_output,
-    pseudo_inverse,
-)
-from rnc.exceptions import ConfigError
-from rnc.scenarios import run_scenario
+from rnc.catalog import load_robot
+from rnc.controllers.neural import NeuralConfig, NeuralController, NeuralKernel, law
+from rnc.exceptions import ConfigError, SingularJacobianError
+from rnc.runs import execute
+from rnc.scenarios import SCENARIOS, neural_overrides
+from rnc.simulation import SimulationConfig, simulate
 
 
 def random_network(rng, d=3, m=1):
@@ -25,42 +27,41 @@ def random_network(rng, d=3, m=1):
     return rng.normal(0, 0.5, (n, m)), rng.normal(0, 0.5, (m, d)), rng.normal(0, 1.0, n)
 
 
-def flat(w1, w2):
-    return np.concatenate([w1.T.ravel(), w2.T.ravel()])
-
-
-def unflat(w, n, m, d):
-    return w[: n * m].reshape(m, n).T, w[n * m:].reshape(d, m).T
+def test_network_output_is_eq_8():
+    w1, w2, x = random_network(np.random.default_rng(0), 3, 4)
+    u_nc, h = law.network_output(w1, w2, x)
+    np.testing.assert_allclose(h, np.tanh(w1.T @ x), rtol=1e-15)
+    np.testing.assert_allclose(u_nc, output(w1, w2, x), rtol=1e-14)
 
 
 @pytest.mark.parametrize("d,m", [(3, 1), (3, 4), (6, 8)])
 def test_jacobians_match_central_differences(d, m):
+    """The reference route's eq. 16 (used to check rnc's law) against finite differences."""
     rng = np.random.default_rng(1)
     w1, w2, x = random_network(rng, d, m)
-    jac_w, jac_x = network_jacobians(w1, w2, x)
+    jac_w, jac_x = jacobians(w1, w2, x)
     assert jac_w.shape == (d, m * 2 * d + m * d) and jac_x.shape == (d, 2 * d)
     w = flat(w1, w2)
     eps = 1e-6
     fd_w = np.column_stack([
-        (network_output(*unflat(w + eps * e, 2 * d, m, d), x)
-         - network_output(*unflat(w - eps * e, 2 * d, m, d), x)) / (2 * eps)
-        for e in np.eye(w.size)])
+        (output(*unflat(w + eps * e, 2 * d, m, d), x)
+         - output(*unflat(w - eps * e, 2 * d, m, d), x)) / (2 * eps) for e in np.eye(w.size)])
     fd_x = np.column_stack([
-        (network_output(w1, w2, x + eps * e) - network_output(w1, w2, x - eps * e)) / (2 * eps)
+        (output(w1, w2, x + eps * e) - output(w1, w2, x - eps * e)) / (2 * eps)
         for e in np.eye(x.size)])
     np.testing.assert_allclose(jac_w, fd_w, atol=1e-9)
     np.testing.assert_allclose(jac_x, fd_x, atol=1e-9)
-
-
-def test_paper_layout_is_3_by_9():
-    w1, w2, x = random_network(np.random.default_rng(2))
-    assert network_jacobians(w1, w2, x)[0].shape == (3, 9)
+    slope = 1 - np.tanh(w1.T @ x) ** 2
+    x_dot = rng.normal(0, 1, 2 * d)
+    np.testing.assert_allclose(law.input_sensitivity(w1, w2, slope, x_dot), jac_x @ x_dot,
+                               atol=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(5))
 def test_pseudo_inverse_satisfies_penrose_conditions(seed):
     w1, w2, x = random_network(np.random.default_rng(seed))
-    a = network_jacobians(w1, w2, x)[0]
+    a = jacobians(w1, w2, x)[0]
+    assert a.shape == (3, 9)  # the paper's layout
     b = pseudo_inverse(a)
     tol = 1e-10 * max(1.0, np.abs(b).max())
     np.testing.assert_allclose(b @ a @ b, b, atol=tol)  # eq. 29
@@ -70,33 +71,125 @@ def test_pseudo_inverse_satisfies_penrose_conditions(seed):
     np.testing.assert_allclose(b, np.linalg.pinv(a), atol=tol)
 
 
+@pytest.mark.parametrize("d,m", [(3, 1), (3, 2), (3, 3), (3, 8), (7, 8)])
+@pytest.mark.parametrize("damping", [0.0, 1e-3])
+def test_weight_rate_is_pinv_times_bracket(d, m, damping):
+    """rnc's structured W_dot (eqs. 18-19) equals pinv(J) r at random states."""
+    rng = np.random.default_rng(10 * d + m)
+    for _ in range(20):
+        w1, w2, x = random_network(rng, d, m)
+        bracket = rng.normal(0, 5, d)
+        u_nc, h = law.network_output(w1, w2, x)
+        dw1, dw2 = law.weight_rate(x, h, 1 - h * h, w2, bracket, damping)
+        jac = jacobians(w1, w2, x)[0]
+        expected = pseudo_inverse(jac, damping) @ bracket
+        # Two ways of solving with J J^T + damping I agree to its condition number times
+        # the machine epsilon (the forward error of a linear solve), not better.
+        cond = np.linalg.cond(jac @ jac.T + damping * np.eye(d))
+        scale = max(1.0, np.abs(expected).max())
+        np.testing.assert_allclose(flat(dw1, dw2), expected, rtol=0,
+                                   atol=10 * cond * np.finfo(float).eps * scale)
+
+
 def test_rank_loss_needs_damping():
-    w1 = np.zeros((6, 1))  # hidden output tanh(0) = 0: dU_NC/dW2 vanishes
-    w2 = np.array([[1.0, 0.5, -0.2]])
-    jac = network_jacobians(w1, w2, np.ones(6))[0]
-    assert np.linalg.matrix_rank(jac) == 1
+    """h = 0 (W1 = 0) makes dU_NC/dW2 vanish: J J^T loses rank without damping."""
+    config = NeuralConfig(damping=0.0)
+    kernel = NeuralKernel.from_configs(3, config)
+    kernel.w1[:] = 0.0
+    assert np.linalg.matrix_rank(jacobians(kernel.w1, kernel.w2, np.ones(6))[0]) == 1
     with pytest.raises(SingularJacobianError, match="damping"):
-        pseudo_inverse(jac)
-    assert np.all(np.isfinite(pseudo_inverse(jac, 1e-3)))
+        kernel.step(0.0, np.ones(3), np.zeros(3), np.zeros(3), np.zeros(3))
+    damped = NeuralKernel.from_configs(3, NeuralConfig(damping=1e-3))
+    damped.w1[:] = 0.0
+    damped.step(0.0, np.ones(3), np.zeros(3), np.zeros(3), np.zeros(3))
+    assert np.all(np.isfinite(damped.dw2))
+    loose = NeuralKernel.from_configs(3, [config], strict=False)  # a batch masks, not raises
+    loose.w1[:] = 0.0
+    loose.step(0.0, np.ones((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)))
+    assert np.all(np.isnan(loose.dw2))
 
 
-def test_one_step_follows_eq_18():
-    """After one interval, dW equals dt * pinv(J) * (psi (U - U_NC) - Gamma phi) at step 0."""
-    config = NeuralConfig(damping=0.0, seed=4)
+def test_one_step_follows_eqs_5_9_18():
+    """Step 0 gives U of eq. 5 and V of eq. 9; the next step moves W by dt pinv(J) r."""
+    gamma = np.array([[2.0, 0.3, 0.0], [0.3, 1.5, 0.1], [0.0, 0.1, 1.0]])
+    config = NeuralConfig(damping=0.0, seed=4, lambda1=(10.0, 15.0, 20.0), phi_gain=gamma)
     ctrl = NeuralController(3, config)
     w0 = ctrl.weights
     q, v = np.array([0.1, -0.2, 0.3]), np.array([0.0, 0.1, -0.1])
-    q_ref, v_ref = np.zeros(3), np.zeros(3)
+    q_ref, v_ref = np.zeros(3), np.array([0.05, 0.0, 0.0])
     u = ctrl.step(0.0, q, v, q_ref, v_ref)
     x = np.concatenate([q, v])
-    u_nc = network_output(ctrl.w1, ctrl.w2, x)
-    np.testing.assert_allclose(u, u_nc - 50 * q - 15 * v)  # eq. 5
-    expected = pseudo_inverse(network_jacobians(ctrl.w1, ctrl.w2, x)[0]) @ (
-        2.0 * (u - u_nc) - q)
-    ctrl.step(1e-3, q, v, q_ref, v_ref)
-    np.testing.assert_allclose(ctrl.weights - w0, 1e-3 * expected, atol=1e-14)
+    u_nc = output(ctrl.w1, ctrl.w2, x)
+    lambda1 = np.diag([10.0, 15.0, 20.0])
+    np.testing.assert_allclose(u, u_nc - 50 * q - lambda1 @ (v - v_ref), rtol=1e-14)
     e = u - u_nc
-    assert ctrl.lyapunov == pytest.approx(0.5 * (e @ e) + 0.5 * 15 * (q @ q), rel=1e-2)
+    assert ctrl.lyapunov == pytest.approx(
+        0.5 * e @ np.linalg.solve(gamma, e) + 0.5 * q @ lambda1 @ q, rel=1e-13)
+    expected = pseudo_inverse(jacobians(ctrl.w1, ctrl.w2, x)[0]) @ (2.0 * e - gamma @ q)
+    ctrl.step(1e-3, q, v, q_ref, v_ref)
+    np.testing.assert_allclose(ctrl.weights - w0, 1e-3 * expected, rtol=0, atol=1e-14)
+
+
+def test_a_batch_steps_as_its_members_alone():
+    """One kernel over 4 arms with different constants equals 4 one-arm kernels."""
+    rng = np.random.default_rng(3)
+    configs = [NeuralConfig(hidden=2, seed=s, psi=1.0 + s, damping=[1e-3, 1e-2][s % 2],
+                            u_dot_time_constant=0.02 * s, lambda1=10.0 + s)
+               for s in range(4)]
+    batch = NeuralKernel.from_configs(3, configs)
+    alone = [NeuralKernel.from_configs(3, c) for c in configs]
+    for k in range(20):
+        q, v, q_ref = (rng.normal(0, 1, (4, 3)) for _ in range(3))
+        u = batch.step(k * 1e-3, q, v, q_ref, np.zeros((4, 3)))
+        for b, kernel in enumerate(alone):
+            np.testing.assert_allclose(u[b], kernel.step(k * 1e-3, q[b], v[b], q_ref[b],
+                                                         np.zeros(3)), rtol=1e-12, atol=1e-12)
+            scale = max(1.0, float(np.abs(kernel.w1).max()))
+            np.testing.assert_allclose(batch.w1[b], kernel.w1, rtol=0, atol=1e-12 * scale)
+            assert batch.lyapunov[b] == pytest.approx(float(kernel.lyapunov), rel=1e-12)
+
+
+@pytest.mark.parametrize("hidden", [1, 2, 3, 8])
+def test_controller_matches_the_reference_route_per_step(hidden):
+    rng = np.random.default_rng(hidden)
+    for trial in range(30):
+        config = NeuralConfig(hidden=hidden, seed=trial, weight_scale=0.5,
+                              damping=float(rng.choice([0.0, 1e-3])), x_dot_time_constant=0.01)
+        rnc_law, reference = NeuralController(3, config), ReferenceController(3, config)
+        for k in range(3):
+            q, v, q_ref = rng.normal(0, 1, 3), rng.normal(0, 1, 3), rng.normal(0, 1, 3)
+            u = rnc_law.step(k * 1e-3, q, v, q_ref, np.zeros(3))
+            np.testing.assert_allclose(u, reference.step(k * 1e-3, q, v, q_ref, np.zeros(3)),
+                                       rtol=0, atol=1e-12 * max(1, abs(u).max()))
+        scale = max(1.0, float(np.abs(reference.w1).max()))
+        np.testing.assert_allclose(rnc_law.w1, reference.w1, rtol=0, atol=1e-12 * scale)
+        assert rnc_law.lyapunov == pytest.approx(reference.lyapunov, rel=1e-11)
+
+
+def test_controller_matches_the_reference_route_over_a_case():
+    """Over a full 10 s hard-noise case (m = 8) the two routes stay within 1e-12.
+
+    With the paper's m = 1 they agree per step (above) but drift apart by up to 3e-10
+    (relative) over 10 s: J J^T is near-singular whenever the single hidden output crosses
+    0, which amplifies the round-off of the two operation orders (measured; README).
+    """
+    robot = load_robot("table1")
+    spec = SCENARIOS["hard_noise"].run_spec(
+        duration=10.0, neural_overrides=neural_overrides(NeuralConfig(hidden=8)))
+    ours = execute(robot, spec)
+    from rnc.runs import prepare
+    from rnc.plant import Plant
+
+    prepared = prepare(robot, spec)
+    config = NeuralConfig(**{**neural_overrides(NeuralConfig(hidden=8)),
+                             "seed": prepared.weight_seed})
+    theirs = simulate(Plant(robot, prepared.plant_config, q0=prepared.q0),
+                      ReferenceController(3, config), prepared.reference,
+                      SimulationConfig(duration=10.0))
+    assert len(ours.rollout.t) == len(theirs.t) == 10_001
+    for name in ("q", "v", "u", "u_nc", "lyapunov"):
+        a, b = getattr(ours.rollout, name), getattr(theirs, name)
+        assert np.abs(a - b).max() <= 1e-12 * max(1.0, float(np.abs(b).max())), name
 
 
 def test_same_seed_same_weights_and_reset():
@@ -163,10 +256,11 @@ def test_controller_is_blind_to_the_model():
     result = json.loads(out.stdout)
     assert result["forbidden"] == []
     assert set(result["top"]) <= {"numpy", "rnc"}, result["top"]
-    assert set(result["rnc"]) <= {"rnc", "rnc.exceptions", "rnc.controllers",
-                                  "rnc.controllers.controller", "rnc.controllers.neural",
-                                  "rnc.controllers._gains", "rnc.controllers._neural_kernel"},\
-        result["rnc"]
+    assert set(result["rnc"]) <= {
+        "rnc", "rnc.exceptions", "rnc.controllers", "rnc.controllers.controller",
+        "rnc.controllers.gains", "rnc.controllers.neural", "rnc.controllers.neural.config",
+        "rnc.controllers.neural.law", "rnc.controllers.neural.kernel",
+        "rnc.controllers.neural.controller"}, result["rnc"]
     assert len(result["u"]) == 3
 
 
@@ -178,54 +272,18 @@ def test_step_inputs_are_checked():
         ctrl.step(0.0, np.zeros(3), np.array([0.0, np.nan, 0.0]), np.zeros(3), np.zeros(3))
 
 
-@pytest.mark.parametrize("scenario", ["small_noise", "load_change", "hard_noise"])
-def test_fast_path_matches_straightforward_over_a_scenario(scenario, monkeypatch):
-    """The kernel and the Jacobian/pseudo-inverse route agree over a full 10 s case (m = 8).
-
-    With the paper's m = 1 they agree per step (next test) but drift apart by up to 3e-10
-    (relative) over 10 s: J J^T is near-singular whenever the single hidden output crosses
-    0, which amplifies the round-off of the two operation orders (measured; README).
-    """
-    import functools
-
-    import rnc.scenarios as scenarios
-
-    config = NeuralConfig(hidden=8)
-    runs = {}
-    for fast in (True, False):
-        monkeypatch.setattr(scenarios, "NeuralController",
-                            functools.partial(NeuralController, fast=fast))
-        runs[fast] = run_scenario(scenario, neural=config, duration=10.0)[0]
-    assert len(runs[True].t) == len(runs[False].t) == 10_001
-    for name in ("q", "v", "u", "u_nc", "lyapunov"):
-        fast, slow = getattr(runs[True], name), getattr(runs[False], name)
-        scale = max(1.0, float(np.abs(slow).max()))
-        assert np.abs(fast - slow).max() <= 1e-12 * scale, name
-
-
-@pytest.mark.parametrize("hidden", [1, 2, 3, 8])
-def test_fast_law_matches_straightforward_per_step(hidden):
-    """W_dot from the kernel equals pinv(J) (rhs) of eqs. 18-19 at random states."""
-    rng = np.random.default_rng(hidden)
-    for trial in range(50):
-        config = NeuralConfig(hidden=hidden, seed=trial, weight_scale=0.5,
-                              damping=float(rng.choice([0.0, 1e-3])))
-        fast, slow = (NeuralController(3, config, fast=f) for f in (True, False))
-        for k in range(3):
-            q, v = rng.normal(0, 1, 3), rng.normal(0, 1, 3)
-            q_ref = rng.normal(0, 1, 3)
-            for ctrl in (fast, slow):
-                u = ctrl.step(k * 1e-3, q, v, q_ref, np.zeros(3))
-        scale = max(1.0, float(np.abs(slow.weights).max()))
-        np.testing.assert_allclose(fast.weights, slow.weights, rtol=0, atol=1e-12 * scale)
-        np.testing.assert_allclose(fast.u_nc, slow.u_nc, rtol=0, atol=1e-12 * max(1, abs(u).max()))
-
-
 def test_public_api_resolves_lazily():
+    """Every exported name is the object of the module it is declared in, loaded on use."""
     import rnc
 
     assert rnc.__all__ == sorted(rnc.__all__)
     for name in rnc.__all__:
-        assert getattr(rnc, name) is not None
+        module = importlib.import_module(rnc._EXPORTS[name], "rnc")
+        assert getattr(rnc, name) is getattr(module, name), name
+    assert rnc.sweep.run_sweep is rnc.run_sweep and rnc.catalog.load_robot is rnc.load_robot
     with pytest.raises(AttributeError):
         rnc.not_a_name  # noqa: B018
+    out = subprocess.run([sys.executable, "-c", "import rnc, sys; print('pinocchio' in "
+                          "sys.modules, 'matplotlib' in sys.modules)"],
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]

@@ -5,7 +5,8 @@ import pytest
 
 from rnc.controllers.neural import NeuralConfig
 from rnc.exceptions import UnknownNameError
-from rnc.scenarios import PAPER_QREF, SCENARIOS, get_scenario, run_scenario
+from rnc.catalog import PAPER_QREF
+from rnc.scenarios import SCENARIOS, get_scenario, run_scenario
 
 # Bounds of the core issue: final error and |mean U over the last second - G(theta_ref)|.
 BOUNDS = {"small_noise": (1e-2, 0.2), "load_change": (1e-2, 0.2), "hard_noise": (3e-2, 0.5)}

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from appendix_a import dynamics
 
 from rnc.disturbances import LoadChange, TorqueNoise
 from rnc.exceptions import ConfigError, UnknownNameError
@@ -96,7 +97,18 @@ def test_load_change_applies_at_its_time(table1):
     plant.step(g_before)  # the period starting at t = 0.01 s
     assert plant.robot.link_mass("link3") == 3.0
     assert table1.link_mass("link3") == 1.0
-    assert plant.gravity_torque(q)[2] == pytest.approx(3.0 * g_before[2], rel=0.1)
+    g_after = plant.gravity_torque(q)
+    # Link 3 is the only link beyond joint 3, so G_3 is proportional to its mass: exactly x3.
+    assert g_before[2] != 0.0
+    assert g_after[2] == pytest.approx(3.0 * g_before[2], rel=1e-12)
+    # Every joint: G(q) changes by (3 - 1) x link 3's own share, the share taken from the
+    # paper's Appendix A (G is affine in link 3's mass: share = G(m3 = 1) - G(m3 = 0)).
+    zero = np.zeros(3)
+    share = dynamics(q, zero, third_link_mass=1.0)[2] - dynamics(q, zero, third_link_mass=0.0)[2]
+    np.testing.assert_allclose(g_before, dynamics(q, zero)[2], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(g_after - g_before, 2.0 * share, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(g_after, dynamics(q, zero, third_link_mass=3.0)[2],
+                               rtol=0, atol=1e-12)
 
 
 def test_bad_inputs(table1):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import umsgpack
 
-from rnc.__main__ import main
+from rnc.cli import main
 from rnc.replay import ReplayError, export_html
 from rnc.scenarios import run_scenario
 

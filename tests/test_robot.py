@@ -3,9 +3,11 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+from appendix_a import dynamics
 
 from rnc.exceptions import InvalidUrdfError, RncError, UnknownNameError, UrdfNotFoundError
-from rnc.robot import TABLE1_URDF, Robot
+from rnc.catalog import TABLE1_URDF
+from rnc.robot import Robot
 
 
 def test_table1_robot_properties(table1):
@@ -91,10 +93,25 @@ def test_set_link_mass_on_a_link_behind_a_fixed_joint(tmp_path):
 
 
 def test_changed_mass_changes_dynamics(table1):
+    """Link 3 from 1 to 3 kg: G and M change by twice its share in the paper's Appendix A."""
     robot = table1.copy()
-    q = np.array([0.0, -np.pi / 2, np.pi / 4])
+    rng = np.random.default_rng(93)
     data = robot.model.createData()
-    g1 = pin.computeGeneralizedGravity(robot.model, data, q).copy()
+    poses = [np.array([0.0, -np.pi / 2, np.pi / 4]), *rng.uniform(-np.pi, np.pi, (4, 3))]
+    before = [(pin.computeGeneralizedGravity(robot.model, data, q).copy(),
+               pin.crba(robot.model, data, q).copy()) for q in poses]
     robot.set_link_mass("link3", 3.0)
-    g3 = pin.computeGeneralizedGravity(robot.model, data, q)
-    assert not np.allclose(g1, g3)
+    for q, (g1, m1) in zip(poses, before, strict=True):
+        g3 = pin.computeGeneralizedGravity(robot.model, data, q)
+        m3 = pin.crba(robot.model, data, q)
+        m3 = np.triu(m3) + np.triu(m3, 1).T
+        m1 = np.triu(m1) + np.triu(m1, 1).T
+        zero = np.zeros(3)
+        m_ref1, _, g_ref1 = dynamics(q, zero, third_link_mass=1.0)
+        m_ref0, _, g_ref0 = dynamics(q, zero, third_link_mass=0.0)
+        # G and M are affine in link 3's mass (CoM kept, inertia scaled): +2 x its share.
+        np.testing.assert_allclose(g3 - g1, 2.0 * (g_ref1 - g_ref0), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(m3 - m1, 2.0 * (m_ref1 - m_ref0), rtol=0, atol=1e-9)
+        # Joint 3 carries link 3 alone: its gravity torque and inertia triple exactly.
+        assert g3[2] == pytest.approx(3.0 * g1[2], rel=1e-12, abs=1e-15)
+        assert m3[2, 2] == pytest.approx(3.0 * m1[2, 2], rel=1e-12)

@@ -4,7 +4,7 @@ import csv
 
 import pytest
 
-from rnc.__main__ import main
+from rnc.cli import main
 from rnc.sweep import SweepSpec, plan, read_rows, run_sweep
 
 TINY = dict(robot="table1", seeds=2, duration=0.3, noise=(1.0, 5.0), payload=(0.0, 3.0),
@@ -30,7 +30,7 @@ def test_workers_and_dask_give_the_same_rows(tmp_path):
 
 
 def test_interrupted_sweep_resumes_without_recomputing(tmp_path, monkeypatch):
-    import rnc.sweep as sweep
+    import rnc.sweep.execute as sweep
 
     spec = SweepSpec(**TINY)
     calls = []

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rnc._urdf_check import check_urdf
+from rnc.urdf_validation import check_urdf
 from rnc.exceptions import RncError
 from rnc.robot import Robot
 

@@ -1,12 +1,95 @@
-"""Controllers: the interface, the paper's neural controller and baselines.
+"""Controllers: the interface, the paper's neural controller, baselines, and their registry.
 
-Imports are lazy so that ``import rnc.controllers.neural`` needs numpy alone.
+:data:`CONTROLLERS` maps each name (``rnc run --controller NAME``, ``rnc compare``,
+sweeps) to how its controller is built from a gain design. Imports are lazy, so that
+``import rnc.controllers.neural`` needs numpy alone.
 """
 
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..exceptions import UnknownNameError
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+    from ..tuning import GainDesign
+    from .controller import Controller
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """One controller of the registry.
+
+    Attributes:
+        name: the name users type.
+        description: one line for people.
+        uses_model: whether it reads the robot's model (the baselines that do).
+        batchable: whether :mod:`rnc.batch` can run it (the neural law only).
+        build: ``build(robot, design, seed=..., mass_scale=...)`` makes the controller:
+            ``seed`` draws the initial weights, ``mass_scale`` scales the masses of a
+            model-based baseline's model.
+    """
+
+    name: str
+    description: str
+    uses_model: bool
+    batchable: bool
+    build: Callable[..., Controller]
+
+
+def _neural(robot: Robot, design: GainDesign, *, seed: int, mass_scale: float) -> Controller:
+    from .neural import NeuralController
+
+    return NeuralController(robot.nv, replace(design.neural, seed=seed))
+
+
+def _pd(robot: Robot, design: GainDesign, *, seed: int, mass_scale: float) -> Controller:
+    from .pd import PDController
+
+    return PDController(robot.nv, design.kp, design.kd)
+
+
+def _pdg(robot: Robot, design: GainDesign, *, seed: int, mass_scale: float) -> Controller:
+    from .computed_torque import GravityCompensatedPD
+
+    return GravityCompensatedPD(robot, design.kp, design.kd, mass_scale)
+
+
+#: Natural frequency of computed torque when the design has no bandwidth (paper gains).
+CTC_FALLBACK_BANDWIDTH = 10.0
+
+
+def _ctc(robot: Robot, design: GainDesign, *, seed: int, mass_scale: float) -> Controller:
+    from .computed_torque import ComputedTorqueController
+
+    wn = design.bandwidth if np.isfinite(design.bandwidth) else CTC_FALLBACK_BANDWIDTH
+    return ComputedTorqueController(robot, wn * wn, 2.0 * wn, mass_scale)
+
+
+CONTROLLERS: dict[str, ControllerEntry] = {entry.name: entry for entry in (
+    ControllerEntry("nc", "the paper's neural controller (model-blind)", False, True, _neural),
+    ControllerEntry("pd", "PD with the design's equivalent gains", False, False, _pd),
+    ControllerEntry("pdg", "PD + gravity from the model", True, False, _pdg),
+    ControllerEntry("ctc", "computed torque from the model", True, False, _ctc),
+)}
+
+
+def get_controller(name: str) -> ControllerEntry:
+    """The registry entry called ``name``.
+
+    Raises:
+        UnknownNameError: no controller of that name.
+    """
+    if name not in CONTROLLERS:
+        raise UnknownNameError("controller", name, CONTROLLERS)
+    return CONTROLLERS[name]
+
 
 _EXPORTS = {
     "ComputedTorqueController": ".computed_torque",
@@ -15,10 +98,9 @@ _EXPORTS = {
     "NeuralConfig": ".neural",
     "NeuralController": ".neural",
     "PDController": ".pd",
-    "SingularJacobianError": ".neural",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = sorted([*_EXPORTS, "CONTROLLERS", "ControllerEntry", "get_controller"])
 
 
 def __getattr__(name: str) -> Any:

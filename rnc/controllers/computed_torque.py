@@ -12,7 +12,7 @@ import pinocchio as pin
 
 from ..exceptions import ConfigError
 from ..robot import Robot
-from ._gains import GainLike, gain_matrix
+from .gains import GainLike, gain_matrix
 from .controller import Controller
 
 

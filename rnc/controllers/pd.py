@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._gains import gain_matrix
+from .gains import gain_matrix
 from .controller import Controller
 
 

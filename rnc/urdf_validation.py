@@ -19,7 +19,11 @@ from urllib.parse import unquote, urlparse
 
 import numpy as np
 
-from .exceptions import InvalidUrdfError, UrdfNotFoundError
+from .exceptions import (
+    UrdfNotFoundError,
+    UrdfTooLargeError,
+    UrdfValidationError,
+)
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 REFUSED_JOINTS = {
@@ -44,21 +48,6 @@ class UrdfLimits:
     max_links: int = 512
     max_dof: int = 64
     max_mesh_bytes: int = 100_000_000
-
-
-class UrdfValidationError(InvalidUrdfError):
-    """A URDF has one or more problems; ``problems`` lists them all."""
-
-    def __init__(self, path: Path, problems: Sequence[str]) -> None:
-        self.path = path
-        self.problems = list(problems)
-        lines = "\n".join(f"  - {p}" for p in self.problems)
-        noun = "problem" if len(self.problems) == 1 else "problems"
-        super().__init__(f"{path}: {len(self.problems)} {noun} in the URDF:\n{lines}")
-
-
-class UrdfTooLargeError(UrdfValidationError):
-    """The file, its chain or its degrees of freedom exceed :class:`UrdfLimits`."""
 
 
 @dataclass

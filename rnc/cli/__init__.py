@@ -1,0 +1,64 @@
+"""The ``rnc`` command: one module per subcommand, parsing and printing only.
+
+Each subcommand module has ``add_parser(commands)`` and ``run(args) -> int``; the work is
+done by the library (``rnc.paper``, ``rnc.runs``, ``rnc.comparison``, ``rnc.sweep``...).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+from collections.abc import Sequence
+from typing import NoReturn
+
+from ..exceptions import RncError
+from . import bench, compare, paper, replay, robots, run, sweep
+
+EXIT_INTERNAL_ERROR = 1
+EXIT_USER_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+SUBCOMMANDS = (paper, robots, run, replay, sweep, bench, compare)
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one ``error:`` line (exit status 2), like every other user error."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USER_ERROR, f"error: {message} (see '{self.prog} --help')\n")
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    """The parser of the ``rnc`` command."""
+    parser = _Parser(prog="rnc", description="Robust neural control for robot arms.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for module in SUBCOMMANDS:
+        module.add_parser(commands)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``rnc`` command; returns the exit status.
+
+    User errors (bad options, files, names) exit with 2 and one ``error:`` line; internal
+    failures exit with 1 and a short report. ``--debug`` shows the traceback.
+    """
+    args = get_argument_parser().parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except RncError as error:
+        if args.debug:
+            traceback.print_exc()
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as error:  # the CLI boundary: report instead of a bare traceback
+        if args.debug:
+            traceback.print_exc()
+        print(f"internal error: {type(error).__name__}: {error} (rerun with --debug for the "
+              "traceback)", file=sys.stderr)
+        return EXIT_INTERNAL_ERROR

@@ -1,0 +1,178 @@
+"""Option groups and value parsers shared by the subcommands."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+#: Help of each NeuralConfig field's flag (the defaults are NeuralConfig's).
+NEURAL_HELP = {
+    "lambda1": "velocity gain Lambda1 [N m s/rad], one value or one per joint (paper: 15)",
+    "lambda2": "position gain Lambda2 [N m/rad] (paper: 50)",
+    "psi": "learning-law gain psi [1/s] (paper: 2)",
+    "phi_gain": "weight Gamma of phi in the law (paper: 1)",
+    "hidden": "hidden neurons m (paper: 1)",
+    "weight_scale": "std of the initial weights",
+    "damping": "pseudo-inverse damping (0: eq. 19)",
+    "u_dot_time_constant": "low-pass time constant of the U_dot estimate [s] (0: literal "
+                           "backward difference)",
+    "x_dot_time_constant": "low-pass time constant of the X_dot estimate [s]",
+    "u_dot_weight": "factor beta on U_dot (paper: 1)",
+}
+_GAIN_FIELDS = ("lambda1", "lambda2", "phi_gain")
+
+
+def floats(text: str) -> float | tuple[float, ...]:
+    """A number, or comma-separated numbers (one per joint)."""
+    try:
+        values = tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or comma-separated numbers, "
+                                         f"got {text!r}") from None
+    return values[0] if len(values) == 1 else values
+
+
+def float_list(text: str) -> tuple[float, ...]:
+    """Comma-separated numbers, always as a tuple."""
+    value = floats(text)
+    return value if isinstance(value, tuple) else (value,)
+
+
+def add_neural_options(parser: argparse.ArgumentParser) -> None:
+    """The law's constants (every NeuralConfig field but the seed) and ``--literal``."""
+    group = parser.add_argument_group(
+        "neural controller", "constants of the control law, set on top of the gains "
+        "(defaults: NeuralConfig, or the gain design's)")
+    kinds = {"hidden": int}
+    for name, text in NEURAL_HELP.items():
+        kind = floats if name in _GAIN_FIELDS else kinds.get(name, float)
+        group.add_argument(f"--{name.replace('_', '-')}", type=kind, help=text)
+    group.add_argument("--literal", action="store_true",
+                       help="the paper's law discretised literally: backward differences and "
+                            "no damping (diverges at 1 kHz; see README)")
+
+
+def neural_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The NeuralConfig fields the user set (``--literal`` first, then each flag)."""
+    from ..controllers.neural import LITERAL, NeuralConfig
+
+    overrides: dict[str, Any] = dict(LITERAL) if args.literal else {}
+    overrides.update({f.name: getattr(args, f.name) for f in fields(NeuralConfig)
+                      if getattr(args, f.name, None) is not None})
+    NeuralConfig(**overrides)  # refuse bad values before any work
+    return overrides
+
+
+def add_robot_options(parser: argparse.ArgumentParser) -> None:
+    """Which arm: ``--robot NAME`` or ``--urdf FILE`` (with packages and locks)."""
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--urdf", type=Path, help="a URDF file")
+    source.add_argument("--robot", help="an arm by name (see: rnc robots)")
+    parser.add_argument("--package-dir", type=Path, action="append", default=[],
+                        help="folder for package:// mesh paths (repeatable)")
+    parser.add_argument("--lock-joints", type=_locks, metavar="NAME[=VALUE],...",
+                        help="joints held fixed (default value 0)")
+
+
+def robot_from_args(args: argparse.Namespace) -> Any:
+    """The arm that ``add_robot_options``' flags name."""
+    from ..catalog import load_robot
+    from ..robot import Robot
+
+    if args.robot:
+        return load_robot(args.robot, args.lock_joints)
+    return Robot.from_urdf(args.urdf, package_dirs=args.package_dir,
+                           lock_joints=args.lock_joints)
+
+
+def add_run_options(parser: argparse.ArgumentParser) -> None:
+    """The arm, the task, the disturbances, the gains and the outputs of one run."""
+    from ..runs import REFERENCES
+    from ..tuning import GAIN_DESIGNS
+
+    add_robot_options(parser)
+    parser.add_argument("--q0", type=float_list, help="initial positions [rad], "
+                        "comma-separated, driven joints in model order (default: the "
+                        "catalog's, else neutral); write --q0=-1,2 when the first value is "
+                        "negative")
+    parser.add_argument("--qref", type=float_list, help="target positions [rad] (default: "
+                        "the catalog's, else q0 + 0.5 rad alternating, inside the limits)")
+    parser.add_argument("--reference", choices=REFERENCES, default="step",
+                        help="default: %(default)s")
+    parser.add_argument("--move-time", type=float, default=2.0,
+                        help="quintic move [s] (default: %(default)s)")
+    parser.add_argument("--frequency", type=float, default=0.2,
+                        help="sine frequency [Hz] (default: %(default)s)")
+    parser.add_argument("--duration", type=float, default=10.0,
+                        help="t_f [s] (default: %(default)s)")
+    parser.add_argument("--dt", type=float, default=1e-3,
+                        help="control period [s] (default: %(default)s)")
+    parser.add_argument("--noise", type=floats, default=0.0,
+                        help="torque noise amplitude A_WN [N m], one or one per joint "
+                             "(default: %(default)s)")
+    parser.add_argument("--load", type=_load, action="append", default=[],
+                        metavar="LINK:MASS:TIME", help="link mass change (repeatable)")
+    parser.add_argument("--gains", choices=list(GAIN_DESIGNS), default="auto",
+                        help="auto: from an identified inertia (model-free); model: from "
+                             "Pinocchio's mass matrix; paper: 15/50/2 (default: %(default)s)")
+    parser.add_argument("--mass-scale", type=float, default=1.0,
+                        help="factor on the masses of the model-based baselines' model "
+                             "(default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help="default: %(default)s")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--no-figures", action="store_true")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_neural_options(parser)
+
+
+def spec_from_args(args: argparse.Namespace, controller: str) -> Any:
+    """The RunSpec of ``add_run_options``' flags."""
+    from ..runs import RunSpec
+
+    return RunSpec(
+        controller=controller, q0=args.q0, q_ref=args.qref, reference=args.reference,
+        duration=args.duration, dt=args.dt, noise=args.noise, loads=tuple(args.load),
+        gains=args.gains, seed=args.seed, mass_scale=args.mass_scale,
+        move_time=args.move_time, frequency=args.frequency,
+        neural_overrides=neural_overrides(args))
+
+
+def add_replay_options(parser: argparse.ArgumentParser, flag: str, text: str) -> None:
+    """Where to write HTML replays, and their frame rate."""
+    parser.add_argument(flag, type=Path, help=text)
+    parser.add_argument("--fps", type=float, default=30.0,
+                        help="replay frame rate (default: %(default)s)")
+
+
+def export(rollout: Any, robot: Any, path: Path, fps: float, title: str) -> None:
+    """Write a replay and say what it cost; after every other output is written."""
+    from ..replay import export_html
+
+    info = export_html(rollout, path, robot, fps=fps, title=title)
+    print(f"wrote {info.path} ({info.size_bytes / 1e6:.1f} MB, {info.frames} frames at "
+          f"{info.fps:g} fps, {info.seconds:.1f} s)")
+
+
+def _locks(text: str) -> dict[str, float]:
+    locks = {}
+    for item in filter(None, text.split(",")):
+        name, _, value = item.partition("=")
+        try:
+            locks[name.strip()] = float(value) if value else 0.0
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"bad lock {item!r}: expected NAME[=VALUE]") from None
+    return locks
+
+
+def _load(text: str) -> Any:
+    from ..disturbances import LoadChange
+
+    parts = text.rsplit(":", 2)
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"bad load {text!r}: expected LINK:MASS:TIME")
+    try:
+        return LoadChange(parts[0], float(parts[1]), float(parts[2]))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"bad load {text!r}: {error}") from None

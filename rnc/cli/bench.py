@@ -1,0 +1,27 @@
+"""``rnc bench``: the speed figures of the README's performance section."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+
+def add_parser(commands: Any) -> None:
+    """Register the subcommand."""
+    parser = commands.add_parser("bench", help="measure speed against the Pinocchio floor")
+    parser.add_argument("--robots", nargs="+", default=["table1", "ur5", "panda"],
+                        metavar="NAME", help="arms to measure (default: table1 ur5 panda)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--threads", type=int, default=2,
+                        help="threads of the batch engine (default: %(default)s)")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure, print."""
+    from .. import bench
+
+    results = bench.run(args.robots, threads=args.threads)
+    print(json.dumps(results, indent=2) if args.json else bench.table(results))
+    return 0

@@ -1,0 +1,29 @@
+"""``rnc compare``: every registered controller on one arm; a table, JSON, CSV, a figure."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ._options import add_run_options, robot_from_args, spec_from_args
+
+
+def add_parser(commands: Any) -> None:
+    """Register the subcommand."""
+    parser = commands.add_parser(
+        "compare", help="every controller on the same arm, reference and disturbances")
+    add_run_options(parser)
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Compare, save, print the table."""
+    from ..comparison import compare
+
+    robot = robot_from_args(args)
+    comparison = compare(robot, spec_from_args(args, "nc"), progress=not args.quiet)
+    title = None if args.no_figures else f"{robot.name}: {args.reference} reference"
+    written = comparison.save(args.out, figure_title=title)
+    print(comparison.table())
+    print(f"wrote {args.out}/" + ", ".join(n for n in written if not n.endswith(".npz")))
+    return 0

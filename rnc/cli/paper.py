@@ -1,0 +1,62 @@
+"""``rnc paper``: the paper's three cases, a comparison table, summary.json, .npz and figures."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ._options import add_neural_options, add_replay_options, export, neural_overrides
+
+
+def add_parser(commands: Any) -> None:
+    """Register the subcommand."""
+    parser = commands.add_parser(
+        "paper", help="reproduce the paper's three simulation cases (section V)",
+        description="Run the neural controller on the Table 1 arm through the paper's three "
+                    "cases and compare with the paper's reported figures.")
+    parser.add_argument("--out", type=Path, default=Path("paper_out"),
+                        help="output folder (default: %(default)s)")
+    parser.add_argument("--scenarios", nargs="+", metavar="NAME",
+                        help="cases to run (default: all three)")
+    parser.add_argument("--seed", type=int, default=0, help="run seed (default: %(default)s)")
+    parser.add_argument("--duration", type=float, default=10.0,
+                        help="simulated time t_f [s] (default: %(default)s)")
+    parser.add_argument("--dt", type=float, default=1e-3,
+                        help="control period [s] (default: %(default)s)")
+    parser.add_argument("--substeps", type=int, default=1,
+                        help="physics sub-steps per control period (default: %(default)s)")
+    parser.add_argument("--integrator", choices=["semi_implicit_euler", "rk4"],
+                        default="semi_implicit_euler",
+                        help="plant integrator (default: %(default)s)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    add_replay_options(parser, "--html-dir", "also write one HTML replay per case here")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_neural_options(parser)
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Reproduce, print the table, export replays."""
+    from .._signals import exit_status
+    from ..catalog import load_robot
+    from ..paper import reproduce
+
+    report = reproduce(
+        scenarios=args.scenarios, seed=args.seed, duration=args.duration, dt=args.dt,
+        substeps=args.substeps, integrator=args.integrator,
+        neural_overrides=neural_overrides(args), out=args.out,
+        figures=not args.no_figures, progress=not args.quiet)
+    if report.interrupted is not None:
+        print(f"error: {report.interrupted}; partial results in {args.out}",
+              file=sys.stderr)
+        return exit_status(report.interrupted)
+    print(report.table())
+    print(f"\nwrote {args.out}/summary.json, {len(report.summaries)} .npz"
+          + ("" if args.no_figures else ", .png and paper.png") + " files")
+    if args.html_dir:
+        robot = load_robot("table1")
+        for name, rollout in report.rollouts.items():
+            export(rollout, robot, args.html_dir / f"{name}.html", args.fps, name)
+    return 0

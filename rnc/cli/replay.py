@@ -1,0 +1,27 @@
+"""``rnc replay``: a saved run to an HTML page."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from ._options import export
+
+
+def add_parser(commands: Any) -> None:
+    """Register the subcommand."""
+    parser = commands.add_parser("replay", help="export a saved run as an HTML replay")
+    parser.add_argument("npz", type=Path, help="a run.npz or <case>.npz written by rnc")
+    parser.add_argument("--html", type=Path, required=True, help="the HTML file to write")
+    parser.add_argument("--fps", type=float, default=30.0,
+                        help="frame rate (default: %(default)s)")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the run, export it."""
+    from ..rollout import Rollout
+
+    export(Rollout.load(args.npz), None, args.html, args.fps, args.npz.stem)
+    return 0

@@ -1,0 +1,71 @@
+"""``rnc run``: one controller on one arm; summary.json, run.npz, run.png, a replay."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ._options import add_replay_options, add_run_options, export, robot_from_args, spec_from_args
+
+
+def add_parser(commands: Any) -> None:
+    """Register the subcommand."""
+    from ..controllers import CONTROLLERS
+
+    parser = commands.add_parser("run", help="one run of one controller on one arm")
+    add_run_options(parser)
+    parser.add_argument("--controller", choices=list(CONTROLLERS), default="nc",
+                        help="; ".join(f"{e.name}: {e.description}" for e in CONTROLLERS.values())
+                        + " (default: %(default)s)")
+    add_replay_options(parser, "--html", "also write an HTML replay here")
+    parser.add_argument("--checkpoint-every", type=float, default=5.0, metavar="S",
+                        help="write partial results every S seconds of wall time "
+                             "(default: %(default)s)")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run, save, print one line."""
+    from .._io import write_figure, write_json
+    from .._signals import exit_status, sigterm_as_interrupt
+    from ..runs import RunResult, execute
+
+    robot = robot_from_args(args)
+    out: Path = args.out
+
+    def save(result: RunResult) -> None:
+        result.rollout.save(out / "run.npz")
+        write_json(out / "summary.json", result.summary)
+
+    with sigterm_as_interrupt():
+        result = execute(robot, spec_from_args(args, args.controller),
+                         progress=not args.quiet, checkpoint=save,
+                         checkpoint_every=args.checkpoint_every)
+    save(result)
+    rollout = result.rollout
+    if rollout.interrupted:
+        print(f"error: {rollout.stop_reason}; partial results in {out}", file=sys.stderr)
+        return exit_status(rollout.stop_reason)
+    if not args.no_figures and len(rollout.t):
+        from ..plots import plot_rollout
+
+        write_figure(out / "run.png", plot_rollout(rollout, f"{robot.name}: {args.controller}"))
+    print(run_line(args.controller, result.summary))
+    print(f"wrote {out}/summary.json, run.npz" + ("" if args.no_figures else ", run.png"))
+    if args.html:
+        export(rollout, robot, args.html, args.fps, f"{robot.name} {args.controller}")
+    return 0
+
+
+def run_line(controller: str, s: dict[str, Any]) -> str:
+    """One line about a run."""
+    status = "DIVERGED: " + s["stop_reason"] if s["diverged"] else "converged"
+    if not s["steps"]:
+        return f"{s['robot']} {controller} ({status}): no step completed"
+    settling = s["settling_time_s"]
+    return (f"{s['robot']} {controller} ({status}): max final error "
+            f"{max(s['final_error_rad']):.2e} rad, settling "
+            f"{'never' if settling is None else f'{settling:.2f} s'}, E_U {s['E_U']:.2e}, "
+            f"gains {s['gains']['source']}")

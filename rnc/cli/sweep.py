@@ -1,0 +1,90 @@
+"""``rnc sweep``: a Monte Carlo study; runs.csv (resumable), summary.json, sweep.png, a table."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+#: Grid flags: (name, type, help).
+GRIDS = (("noise", float, "noise amplitudes [N m]"),
+         ("payload", float, "payload masses from t_f/10 [kg], 0: none"),
+         ("gains", str, "gain designs (auto, model, paper)"),
+         ("dt", float, "control periods [s]"),
+         ("hidden", int, "hidden sizes (0: the design's)"),
+         ("controller", str, "controllers (see rnc run --help)"))
+
+
+def add_parser(commands: Any) -> None:
+    """Register the subcommand."""
+    parser = commands.add_parser(
+        "sweep", help="a Monte Carlo study over seeds, noise, payload, gains, dt, m, controller")
+    parser.add_argument("config", nargs="?", type=Path, help="a TOML file ([sweep] table)")
+    parser.add_argument("--robot", help="arm name (default: table1)")
+    parser.add_argument("--seeds", type=int, help="runs per setting (default: 4)")
+    parser.add_argument("--duration", type=float, help="t_f of each run [s] (default: 10)")
+    for name, kind, text in GRIDS:
+        parser.add_argument(f"--{name}", type=kind, nargs="+", help=f"grid of {text}")
+    parser.add_argument("--random-draws", type=int, help="extra random settings")
+    parser.add_argument("--batch-size", type=int, help="members per batch (default: 256)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder (resumed if "
+                        "it holds a runs.csv)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="local worker processes (default: %(default)s)")
+    parser.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+    parser.add_argument("--no-figures", action="store_true")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run or resume the study, print one line per setting."""
+    from .. import sweep
+
+    overrides = {name: getattr(args, name) for name in (
+        "robot", "seeds", "duration", "random_draws", "batch_size", *(g[0] for g in GRIDS))}
+    overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()
+                 if v is not None}
+    spec = (sweep.SweepSpec.from_toml(args.config, **overrides) if args.config
+            else sweep.SweepSpec(**overrides))
+    with _ProgressBar(args.quiet) as progress:
+        rows = sweep.run_sweep(spec, args.out, workers=args.workers,
+                               scheduler=args.scheduler, progress=progress)
+    summary = sweep.summarise(rows)
+    if not args.no_figures and summary:
+        from .._io import write_figure
+
+        write_figure(args.out / "sweep.png", sweep.plot_sweep(summary, rows))
+    for item in summary:
+        error = item["final_error_rad"]
+        setting = ", ".join(f"{k}={item[k]}" for k in sweep.SETTING_KEYS)
+        median = f"{error['median']:.2e}" if error else "-"
+        print(f"{setting}: {item['runs']} runs, success {item['success_rate']:.0%}, "
+              f"median final error {median} rad")
+    print(f"wrote {args.out}/runs.csv ({len(rows)} rows), summary.json"
+          + ("" if args.no_figures else ", sweep.png"))
+    return 0
+
+
+class _ProgressBar:
+    """A tqdm bar over batches, made on the first report (when the total is known)."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.bar: Any = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc="sweep", unit="batch")
+        self.bar.update(done - self.bar.n)
+
+    def __enter__(self) -> _ProgressBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.close()

@@ -1,0 +1,87 @@
+"""Every registered controller on the same arm, reference and disturbances: ``rnc compare``."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from ._io import write_atomic, write_figure, write_json
+from .controllers import CONTROLLERS
+from .metrics import scalar_metrics
+from .robot import Robot
+from .runs import RunResult, RunSpec, execute
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The runs of a comparison, by controller name.
+
+    Attributes:
+        robot: the arm's name.
+        results: each controller's run.
+    """
+
+    robot: str
+    results: dict[str, RunResult]
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One row of scalars per controller, and the RMS of U_NC - RNEA(reference) [N m]."""
+        rows = []
+        for name, result in self.results.items():
+            gap = result.summary["torque_comparison"]["U_NC_vs_rnea_reference"]["all"]
+            rows.append({"controller": name, **scalar_metrics(result.summary),
+                         "feedforward_vs_rnea_ref_rms_N_m": math.sqrt(sum(x * x for x in gap))})
+        return rows
+
+    def table(self) -> str:
+        """The rows as text."""
+        lines = [f"{'controller':10s} {'diverged':8s} {'max final err':>13s} {'settling':>9s} "
+                 f"{'RMS err':>9s} {'effort':>9s} {'E_U':>9s} {'FF-RNEA':>9s}"]
+        for row in self.rows():
+            settling = row["settling_time_s"]
+            lines.append(
+                f"{row['controller']:10s} {row['diverged']!s:8s} "
+                f"{row['max_final_error_rad']:13.2e} "
+                f"{'never' if settling is None else f'{settling:.2f}':>9s} "
+                f"{row['rms_error_rad']:9.2e} {row['effort_rms_N_m']:9.3g} {row['E_U']:9.2e} "
+                f"{row['feedforward_vs_rnea_ref_rms_N_m']:9.3g}")
+        return "\n".join(lines)
+
+    def save(self, out: str | Path, *, figure_title: str | None = None) -> list[str]:
+        """Write compare.json, compare.csv, <controller>.npz (and compare.png with a title).
+
+        Returns:
+            The names of the files written.
+        """
+        out = Path(out)
+        rows = self.rows()
+        write_json(out / "compare.json", {"robot": self.robot, "runs": rows})
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+        write_atomic(out / "compare.csv", lambda handle: handle.write(buffer.getvalue().encode()))
+        for name, result in self.results.items():
+            result.rollout.save(out / f"{name}.npz")
+        written = ["compare.json", "compare.csv", *(f"{n}.npz" for n in self.results)]
+        if figure_title is not None:
+            from .plots import plot_comparison
+
+            write_figure(out / "compare.png", plot_comparison(
+                {name: r.rollout for name, r in self.results.items()}, figure_title))
+            written.append("compare.png")
+        return written
+
+
+def compare(robot: Robot, spec: RunSpec, controllers: Sequence[str] | None = None, *,
+            progress: bool = False) -> Comparison:
+    """Run ``spec`` with each controller (default: every registered one)."""
+    names = list(controllers or CONTROLLERS)
+    return Comparison(robot.name, {
+        name: execute(robot, replace(spec, controller=name), progress=progress)
+        for name in names})

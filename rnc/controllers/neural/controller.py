@@ -1,0 +1,76 @@
+"""NeuralController: the paper's robust neural controller for one arm, blind to the model."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...exceptions import ConfigError
+from ..controller import Controller
+from .config import NeuralConfig
+from .kernel import NeuralKernel
+
+
+class NeuralController(Controller):
+    """The robust neural controller (eqs. 5, 8, 9, 16, 18, 19), blind to the robot's model.
+
+    It sees the time, the measured joint positions and velocities and the reference; it
+    never sees a model. The law itself is :class:`NeuralKernel` (one arm).
+
+    Args:
+        dof: number of actuated joints d.
+        config: the law's constants.
+    """
+
+    def __init__(self, dof: int, config: NeuralConfig | None = None) -> None:
+        if int(dof) != dof or dof < 1:
+            raise ConfigError(f"dof must be a whole number >= 1, got {dof}")
+        self.dof = int(dof)
+        self.config = config or NeuralConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        """Draw the initial weights again and forget the derivative estimates."""
+        self.kernel = NeuralKernel.from_configs(self.dof, self.config)
+
+    @property
+    def w1(self) -> np.ndarray:
+        """Hidden-layer weights W1, n x m with n = 2 d."""
+        return self.kernel.w1
+
+    @property
+    def w2(self) -> np.ndarray:
+        """Output-layer weights W2, m x d."""
+        return self.kernel.w2
+
+    @property
+    def weights(self) -> np.ndarray:
+        """All weights W = (W1, W2) as one vector: W1 neuron by neuron, W2 output by output."""
+        return np.concatenate([self.w1.T.ravel(), self.w2.T.ravel()])
+
+    @property
+    def u_nc(self) -> np.ndarray:
+        """U_NC of the last step, the network's output (eq. 8) [N m]."""
+        return self.kernel.u_nc.copy()
+
+    @property
+    def feedforward(self) -> np.ndarray:
+        """U_NC of the last step [N m] (the :class:`Controller` name for it)."""
+        return self.kernel.u_nc
+
+    @property
+    def lyapunov(self) -> float:
+        """V of eq. 9 at the last step (NaN before the first)."""
+        return float(self.kernel.lyapunov)
+
+    def step(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_ref: np.ndarray,
+        v_ref: np.ndarray,
+        a_ref: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """See :meth:`Controller.step`; ``a_ref`` is not used."""
+        q, v, q_ref, v_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref)
+        return self.kernel.step(float(t), q, v, q_ref, v_ref)

@@ -1,0 +1,146 @@
+"""NeuralKernel: the law's state and one control step, for one arm or a batch (numpy only).
+
+The step composes the functions of :mod:`~rnc.controllers.neural.law` in the paper's
+order; :class:`~rnc.controllers.neural.controller.NeuralController` runs it for one arm
+(arrays without a batch dimension) and :mod:`rnc.batch` for N arms at once (batch first).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ...exceptions import ConfigError, SingularJacobianError
+from ..gains import gain_matrix
+from . import law
+from .config import NeuralConfig
+
+
+class NeuralKernel:
+    """The weights, the derivative estimates and the step of the law.
+
+    Each step integrates the weights over the interval since the previous step (explicit
+    Euler with the measured interval), computes U_NC and U from the new weights (eqs. 8, 5),
+    updates the U_dot and X_dot estimates, and evaluates W_dot (eqs. 16, 18, 19) for the
+    next interval.
+
+    Args:
+        w1: initial hidden weights, (..., n, m).
+        w2: initial output weights, (..., m, d).
+        lambda1: velocity gains Lambda1, (..., d, d) [N m s/rad].
+        lambda2: position gains Lambda2, (..., d, d) [N m/rad].
+        phi_gain: Gamma, (..., d, d).
+        psi: learning gains psi, (...) [1/s].
+        damping: pseudo-inverse damping, (...).
+        u_dot_time_constant: U_dot low-pass constants, (...) [s].
+        x_dot_time_constant: X_dot low-pass constants, (...) [s].
+        u_dot_weight: beta, (...).
+        strict: raise :class:`SingularJacobianError` when J J^T + damping I is singular;
+            False gives that arm NaN torques at the next step instead, so that a batch can
+            mask it out and go on.
+
+    Attributes:
+        w1, w2: the weights now.
+        u_nc: U_NC of the last step [N m].
+        lyapunov: V of eq. 9 at the last step.
+    """
+
+    def __init__(self, w1: np.ndarray, w2: np.ndarray, *, lambda1: ArrayLike,
+                 lambda2: ArrayLike, phi_gain: ArrayLike, psi: ArrayLike, damping: ArrayLike,
+                 u_dot_time_constant: ArrayLike, x_dot_time_constant: ArrayLike,
+                 u_dot_weight: ArrayLike, strict: bool = True) -> None:
+        self.w1 = np.array(w1, dtype=float)
+        self.w2 = np.array(w2, dtype=float)
+        self.lambda1 = np.asarray(lambda1, dtype=float)
+        self.lambda2 = np.asarray(lambda2, dtype=float)
+        self.phi_gain = np.asarray(phi_gain, dtype=float)
+        self.phi_gain_inv = np.linalg.inv(self.phi_gain)
+        self.psi = _per_arm(psi)
+        self.beta = _per_arm(u_dot_weight)
+        self.tau_u = _per_arm(u_dot_time_constant)
+        self.tau_x = _per_arm(x_dot_time_constant)
+        self.damping = _per_arm(damping, vector=False)
+        # J J^T + damping I can only be singular without damping: check only then.
+        self._check_rank = strict and not np.all(np.asarray(self.damping) > 0.0)
+        d = self.w2.shape[-1]
+        batch = self.w1.shape[:-2]
+        self.dw1 = np.zeros_like(self.w1)
+        self.dw2 = np.zeros_like(self.w2)
+        self.u_prev = np.zeros((*batch, d))
+        self.x_prev = np.zeros((*batch, 2 * d))
+        self.u_dot = np.zeros((*batch, d))
+        self.x_dot = np.zeros((*batch, 2 * d))
+        self.u_nc = np.zeros((*batch, d))
+        self.lyapunov = np.full(batch, np.nan)
+        self.t_prev: float | None = None
+
+    @classmethod
+    def from_configs(cls, dof: int, configs: NeuralConfig | Sequence[NeuralConfig],
+                     strict: bool = True) -> NeuralKernel:
+        """The kernel of one arm (one config) or of a batch (a sequence, batch first).
+
+        Raises:
+            ConfigError: bad gains, or a batch whose members differ in hidden size.
+        """
+        single = isinstance(configs, NeuralConfig)
+        batch = [configs] if isinstance(configs, NeuralConfig) else list(configs)
+        hidden = {c.hidden for c in batch}
+        if len(hidden) != 1:
+            raise ConfigError(f"every member needs the same hidden size, got {sorted(hidden)}")
+        weights = [c.initial_weights(dof) for c in batch]
+        fields = {
+            "w1": [w[0] for w in weights], "w2": [w[1] for w in weights],
+            **{name: [gain_matrix(getattr(c, name), dof, name) for c in batch]
+               for name in ("lambda1", "lambda2", "phi_gain")},
+            **{name: [getattr(c, name) for c in batch]
+               for name in ("psi", "damping", "u_dot_time_constant", "x_dot_time_constant",
+                            "u_dot_weight")},
+        }
+        arrays = {name: np.array(values[0] if single else values, dtype=float)
+                  for name, values in fields.items()}
+        return cls(arrays.pop("w1"), arrays.pop("w2"), strict=strict, **arrays)
+
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray,
+             v_ref: np.ndarray) -> np.ndarray:
+        """One control step; returns U [N m], shaped like q.
+
+        Raises:
+            ConfigError: t did not increase since the previous step.
+            SingularJacobianError: J J^T is singular (``strict`` only).
+        """
+        x = np.concatenate((q, v), axis=-1)
+        first = self.t_prev is None
+        if not first:
+            dt = t - self.t_prev  # type: ignore[operator]
+            if not dt > 0.0:
+                raise ConfigError(f"time must increase between steps: {self.t_prev} -> {t}")
+            self.w1 += dt * self.dw1
+            self.w2 += dt * self.dw2
+        u_nc, h = law.network_output(self.w1, self.w2, x)
+        phi = q - q_ref
+        u, e = law.control_torque(u_nc, self.lambda1, self.lambda2, phi, v - v_ref)
+        if not first:
+            self.u_dot = law.low_pass(self.u_dot, (u - self.u_prev) / dt, dt, self.tau_u)
+            self.x_dot = law.low_pass(self.x_dot, (x - self.x_prev) / dt, dt, self.tau_x)
+        slope = 1.0 - h * h
+        bracket = law.law_bracket(
+            self.u_dot, e, law.input_sensitivity(self.w1, self.w2, slope, self.x_dot), phi,
+            beta=self.beta, psi=self.psi, phi_gain=self.phi_gain)
+        self.dw1, self.dw2 = law.weight_rate(x, h, slope, self.w2, bracket, self.damping)
+        if self._check_rank and not np.isfinite(self.dw2).all():
+            raise SingularJacobianError(
+                "dU_NC/dW has lost rank (J J^T singular); set a damping > 0")
+        self.lyapunov = law.lyapunov(e, phi, self.phi_gain_inv, self.lambda1)
+        self.t_prev, self.u_prev, self.x_prev, self.u_nc = t, u, x, u_nc
+        return u
+
+
+def _per_arm(value: ArrayLike, vector: bool = True) -> float | np.ndarray:
+    """A per-arm scalar: a float for one arm; (N, 1) for a batch, to multiply per-joint
+    vectors (``vector``), else (N,)."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        return float(array)
+    return array[..., None] if vector else array

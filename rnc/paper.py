@@ -1,0 +1,149 @@
+"""The paper's section V reproduced: its three cases on the Table 1 arm, beside its figures.
+
+:func:`reproduce` is what ``rnc paper`` runs; it is callable from Python::
+
+    report = rnc.reproduce(out="paper_out")
+    print(report.table())
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ._io import write_figure, write_json
+from ._signals import sigterm_as_interrupt
+from .catalog import PAPER_Q0, PAPER_QREF, load_robot
+from .plant import Integrator
+from .rollout import Rollout
+from .runs import execute
+from .scenarios import SCENARIOS, get_scenario
+
+
+@dataclass(frozen=True)
+class PaperReport:
+    """The cases run, their summaries beside the paper's figures, and their rollouts.
+
+    Attributes:
+        summaries: per case, the run summary with ``paper`` (its E_U and final U),
+            ``gravity_torque_at_reference`` and ``wall_time_s``.
+        rollouts: per case, the time series.
+        config: the settings shared by the cases (seed, t_f, dt, integrator, law).
+        interrupted: why the reproduction stopped early (Ctrl-C, SIGTERM), or None.
+    """
+
+    summaries: Mapping[str, dict[str, Any]]
+    rollouts: Mapping[str, Rollout]
+    config: dict[str, Any]
+    interrupted: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """What ``summary.json`` holds."""
+        return {"scenarios": dict(self.summaries), "config": self.config,
+                "partial": self.interrupted is not None}
+
+    def table(self) -> str:
+        """The paper's figures beside this run's, case by case."""
+        def vec(values: Sequence[float], fmt: str = "{:+.4f}") -> str:
+            return "(" + ", ".join(fmt.format(v) for v in values) + ")"
+
+        lines = []
+        for name, s in self.summaries.items():
+            status = "DIVERGED: " + s["stop_reason"] if s["diverged"] else "converged"
+            settling = s["settling_time_s"]
+            lines += [
+                f"{name} ({status}, {s['wall_time_s']:.1f} s)",
+                f"  E_U            paper {s['paper']['E_U']:.4e}   rnc {s['E_U']:.4e}",
+                f"  final U [N m]  paper {vec(s['paper']['final_U'])}   rnc {vec(s['final_U'])}",
+                f"  G(theta_ref)   {vec(s['gravity_torque_at_reference'])} [N m]  "
+                f"mean U, last 1 s {vec(s['mean_U_last_second'])}",
+                f"  final |error|  {vec(s['final_error_rad'], '{:.2e}')} [rad]  "
+                f"settling (2 %) {'never' if settling is None else f'{settling:.3f} s'}",
+                f"  Lyapunov V     {s['lyapunov_initial']:.3g} -> {s['lyapunov_final']:.3g}, "
+                f"rose at {s['lyapunov_increases']} of {s['steps'] - 1} steps",
+            ]
+        return "\n".join(lines)
+
+
+def reproduce(
+    *,
+    scenarios: Sequence[str] | None = None,
+    seed: int = 0,
+    duration: float = 10.0,
+    dt: float = 1e-3,
+    substeps: int = 1,
+    integrator: Integrator = "semi_implicit_euler",
+    neural_overrides: Mapping[str, Any] | None = None,
+    out: str | Path | None = None,
+    figures: bool = True,
+    progress: bool = False,
+) -> PaperReport:
+    """Run the paper's cases; with ``out``, write each case's files as it finishes.
+
+    Files in ``out``: ``<case>.npz`` and ``<case>.png`` per case, then ``summary.json``
+    (:meth:`PaperReport.to_json`) and ``paper.png``. After Ctrl-C or SIGTERM the cases
+    finished so far and the interrupted one are written, ``summary.json`` says
+    ``"partial": true``, and the report gives the reason.
+
+    Args:
+        scenarios: case names (default: all three).
+        seed: run seed of every case.
+        duration: t_f [s].
+        dt: control period [s].
+        substeps: physics sub-steps per control period.
+        integrator: the plant's integrator.
+        neural_overrides: NeuralConfig fields changed from the paper's.
+        out: output folder, or None to write nothing.
+        figures: write the PNG figures.
+        progress: show progress bars.
+
+    Raises:
+        UnknownNameError: an unknown case.
+    """
+    cases = [get_scenario(name) for name in (scenarios or list(SCENARIOS))]
+    robot = load_robot("table1")
+    folder = None if out is None else Path(out)
+    summaries: dict[str, dict[str, Any]] = {}
+    rollouts: dict[str, Rollout] = {}
+    interrupted = None
+    config: dict[str, Any] = {
+        "robot": robot.urdf_path.name, "seed": seed, "duration_s": duration, "dt_s": dt,
+        "substeps": substeps, "integrator": integrator, "q0_rad": list(PAPER_Q0),
+        "q_ref_rad": list(PAPER_QREF)}
+    for case in cases:
+        start = time.perf_counter()
+        spec = case.run_spec(duration=duration, dt=dt, seed=seed, substeps=substeps,
+                             integrator=integrator, neural_overrides=neural_overrides or {})
+        with sigterm_as_interrupt():
+            result = execute(robot, spec, progress=progress, label=case.name)
+        summary = result.summary
+        summary["wall_time_s"] = time.perf_counter() - start
+        summary["paper"] = {"E_U": case.paper_e_u, "final_U": list(case.paper_final_u)}
+        config["neural"] = summary["neural"]
+        summaries[case.name], rollouts[case.name] = summary, result.rollout
+        if folder is not None:
+            _write_case(folder, case.name, case.description, result.rollout, figures)
+        if result.rollout.interrupted:
+            interrupted = result.rollout.stop_reason
+            break
+    report = PaperReport(summaries, rollouts, config, interrupted)
+    if folder is not None:
+        write_json(folder / "summary.json", report.to_json())
+        if figures and interrupted is None:
+            from .plots import plot_paper
+
+            write_figure(folder / "paper.png", plot_paper(rollouts))
+    return report
+
+
+def _write_case(folder: Path, name: str, description: str, rollout: Rollout,
+                figures: bool) -> None:
+    rollout.save(folder / f"{name}.npz")
+    if figures and not rollout.interrupted and len(rollout.t):
+        from .plots import plot_rollout
+
+        write_figure(folder / f"{name}.png", plot_rollout(rollout, f"{name}: {description}"))
+

@@ -1,0 +1,91 @@
+"""A sweep's results: rows in ``runs.csv``, per-setting statistics, the figure."""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .spec import SETTING_KEYS
+
+COLUMNS = ("run_id", "robot", "controller", "gains", "dt", "hidden", "noise", "payload",
+           "seed", "diverged", "stop_reason", "max_final_error_rad", "rms_error_rad",
+           "rms_error_last_second_rad", "settling_time_s", "effort_rms_N_m")
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """Rows already in ``runs.csv`` (incomplete last lines are ignored)."""
+    if not path.exists():
+        return []
+    with path.open(newline="") as handle:
+        return [row for row in csv.DictReader(handle)
+                if row.get("run_id") and row.get("effort_rms_N_m") is not None]
+
+
+def append_rows(path: Path, rows: Iterable[dict[str, Any]]) -> None:
+    """Append rows to ``runs.csv`` (a header first if new), flushed and synced."""
+    new = not path.exists() or path.stat().st_size == 0
+    with path.open("a", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(COLUMNS), extrasaction="ignore")
+        if new:
+            writer.writeheader()
+        writer.writerows(rows)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per setting: success rate and the distribution of final error, settling, effort."""
+    groups: dict[tuple[str, ...], list[dict[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault(tuple(str(row[k]) for k in SETTING_KEYS), []).append(row)
+    out = []
+    for key, members in sorted(groups.items()):
+        ok = [r for r in members if str(r["diverged"]) in ("False", "false", "0")]
+        errors = np.array([float(r["max_final_error_rad"]) for r in ok]) if ok else np.array([])
+        settling = [float(r["settling_time_s"]) for r in ok if r["settling_time_s"] not in
+                    ("", None, "None")]
+        effort = [float(r["effort_rms_N_m"]) for r in ok]
+
+        def stats(values: Sequence[float] | np.ndarray) -> dict[str, float] | None:
+            if len(values) == 0:
+                return None
+            array = np.asarray(values, dtype=float)
+            return {"median": float(np.median(array)), "p90": float(np.percentile(array, 90)),
+                    "max": float(array.max())}
+
+        out.append({**dict(zip(SETTING_KEYS, key, strict=True)), "runs": len(members),
+                    "success_rate": len(ok) / len(members),
+                    "final_error_rad": stats(errors), "settling_time_s": stats(settling),
+                    "effort_rms_N_m": stats(effort)})
+    return out
+
+
+def plot_sweep(summary: Sequence[dict[str, Any]], rows: Sequence[dict[str, Any]]) -> Any:
+    """Success rate and final-error distribution per setting."""
+    from matplotlib.figure import Figure
+
+    labels = [", ".join(f"{k}={s[k]}" for k in SETTING_KEYS) for s in summary]
+    fig = Figure(figsize=(max(6.0, 0.6 * len(summary) + 3), 7.0), layout="constrained")
+    ax_rate, ax_error = fig.subplots(2, 1, sharex=True)
+    positions = np.arange(len(summary))
+    ax_rate.bar(positions, [s["success_rate"] for s in summary], color="C0")
+    ax_rate.set_ylabel("success rate")
+    ax_rate.set_ylim(0, 1.05)
+    data = []
+    for s in summary:
+        key = tuple(str(s[k]) for k in SETTING_KEYS)
+        data.append([float(r["max_final_error_rad"]) for r in rows
+                     if tuple(str(r[k]) for k in SETTING_KEYS) == key
+                     and str(r["diverged"]) in ("False", "false", "0")] or [np.nan])
+    ax_error.boxplot(data, positions=positions)
+    ax_error.set_yscale("log")
+    ax_error.set_ylabel("max final error [rad]")
+    ax_error.set_xticks(positions, labels, rotation=60, ha="right", fontsize="x-small")
+    for ax in (ax_rate, ax_error):
+        ax.grid(True, alpha=0.3)
+    return fig
