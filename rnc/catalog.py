@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import RobotDataNotFoundError, UnknownNameError
+from .exceptions import RobotDataNotFoundError, lookup
 from .robot import STANDARD_GRAVITY, Robot
 
 ERD_DISTRIBUTION = "example-robot-data"
@@ -154,9 +154,7 @@ def get_entry(name: str) -> RobotEntry:
     Raises:
         UnknownNameError: no arm of that name.
     """
-    if name not in ROBOTS:
-        raise UnknownNameError("robot", name, ROBOTS)
-    return ROBOTS[name]
+    return lookup(ROBOTS, "robot", name)
 
 
 def load_robot(name: str, lock_joints: Mapping[str, float] | Sequence[str] | None = None

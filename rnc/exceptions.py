@@ -20,8 +20,11 @@ Messages name the bad value and, where there is a finite set, list the valid cho
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import TypeVar
+
+T = TypeVar("T")
 
 
 class RncError(Exception):
@@ -46,6 +49,13 @@ class UnknownNameError(RncError, LookupError):
     def __str__(self) -> str:
         # LookupError would otherwise show the repr of the message.
         return str(self.args[0])
+
+
+def lookup(registry: Mapping[str, T], kind: str, name: str) -> T:
+    """``registry[name]``, or an :class:`UnknownNameError` listing the valid ``kind`` names."""
+    if name not in registry:
+        raise UnknownNameError(kind, name, registry)
+    return registry[name]
 
 
 class UrdfNotFoundError(RncError, FileNotFoundError):

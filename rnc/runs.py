@@ -83,7 +83,8 @@ class RunSpec:
     mass_scale: float = 1.0
     move_time: float = 2.0
     frequency: float = 0.2
-    neural_overrides: tuple[tuple[str, Any], ...] = field(default_factory=tuple)
+    neural_overrides: tuple[tuple[str, Any], ...] | Mapping[str, Any] = field(
+        default_factory=tuple)
 
     def __post_init__(self) -> None:
         get_controller(self.controller)
@@ -161,8 +162,11 @@ def run_seeds(seed: int) -> tuple[int, int]:
 
 
 def default_q0(robot: Robot) -> np.ndarray:
-    """The catalog's start pose of the arm if it has one, else neutral moved inside the
-    joint limits (with a 5 % margin) where it lies outside."""
+    """The start pose of the arm when none is given [rad].
+
+    The catalog's (``Robot.default_poses``) if it has one, else neutral moved inside the
+    joint limits (with a 5 % margin) where it lies outside.
+    """
     if robot.default_poses is not None:
         return np.array(robot.default_poses[0], dtype=float)
     low, high = _safe_limits(robot)
@@ -170,8 +174,11 @@ def default_q0(robot: Robot) -> np.ndarray:
 
 
 def default_qref(robot: Robot, q0: np.ndarray) -> np.ndarray:
-    """The catalog's target of the arm if it has one, else q0 + 0.5 rad with alternating
-    signs, flipped (or shortened) to respect the limits."""
+    """The target of the arm when none is given [rad].
+
+    The catalog's if it has one, else q0 + 0.5 rad with alternating signs, flipped (or
+    shortened) to respect the limits.
+    """
     if robot.default_poses is not None:
         return np.array(robot.default_poses[1], dtype=float)
     low, high = _safe_limits(robot)

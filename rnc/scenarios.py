@@ -8,7 +8,7 @@ from typing import Any
 from .catalog import PAPER_Q0, PAPER_QREF, load_robot
 from .controllers.neural import NeuralConfig
 from .disturbances import LoadChange
-from .exceptions import UnknownNameError
+from .exceptions import lookup
 from .plant import Integrator, Plant
 from .robot import Robot
 from .rollout import Rollout
@@ -42,9 +42,10 @@ class Scenario:
     def run_spec(self, *, duration: float = 10.0, dt: float = 1e-3, seed: int = 0,
                  substeps: int = 1, integrator: Integrator = "semi_implicit_euler",
                  neural_overrides: Any = ()) -> RunSpec:
-        """The run of this case on the Table 1 arm: the paper's poses, its gains and law
-        (``neural_overrides`` changes NeuralConfig fields), for ``duration`` [s] at period
-        ``dt`` [s]."""
+        """The run of this case on the Table 1 arm, for ``duration`` [s] at period ``dt`` [s].
+
+        The paper's poses, gains and law; ``neural_overrides`` changes NeuralConfig fields.
+        """
         loads: tuple[LoadChange, ...] = ()
         if self.load_link is not None:
             loads = (LoadChange(self.load_link, self.load_mass,
@@ -75,9 +76,7 @@ def get_scenario(name: str) -> Scenario:
     Raises:
         UnknownNameError: no such case.
     """
-    if name not in SCENARIOS:
-        raise UnknownNameError("scenario", name, SCENARIOS)
-    return SCENARIOS[name]
+    return lookup(SCENARIOS, "scenario", name)
 
 
 def neural_overrides(config: NeuralConfig) -> dict[str, Any]:

@@ -75,35 +75,12 @@ def simulate(
         The rollout, one row per control step.
     """
     config = config or SimulationConfig()
-    dt = plant.config.dt
-    steps = round(config.duration / dt) + 1
-    d = plant.model.nv
-    if controller.dof != d:
-        raise ConfigError(f"controller has {controller.dof} joints, the plant has {d}")
-    log = {name: np.full((steps, d), np.nan) for name in
-           ("q", "v", "a", "u", "u_nc", "disturbance", "q_ref", "v_ref", "a_ref")}
-    t_log = np.full(steps, np.nan)
-    lyapunov = np.full(steps, np.nan)
+    steps = round(config.duration / plant.config.dt) + 1
+    if controller.dof != plant.model.nv:
+        raise ConfigError(f"controller has {controller.dof} joints, the plant has "
+                          f"{plant.model.nv}")
+    log = _Log(plant, steps)
     names = plant.robot.joint_names
-    reason: str | None = None
-    status = "completed"
-    logged = 0  # rows complete; a row is counted only once all of it is written
-
-    def snapshot() -> Rollout:
-        # The model's torques are computed after the loop, with the payload of each step.
-        rows = np.arange(logged)
-        arrays = {name: values[:logged].copy() for name, values in log.items()}
-        arrays["u_rob"] = plant.inverse_dynamics_along(
-            rows, arrays["q"], arrays["v"], arrays["a"]) - arrays["disturbance"]
-        arrays["tau_ref"] = plant.inverse_dynamics_along(
-            rows, arrays["q_ref"], arrays["v_ref"], arrays["a_ref"])
-        return Rollout(
-            t=t_log[:logged].copy(), lyapunov=lyapunov[:logged].copy(), **arrays,
-            joint_names=tuple(names), dt=dt, diverged=status == "diverged",
-            interrupted=status == "interrupted", stop_reason=reason,
-            robot=plant.robot.description(),
-        )
-
     bar = _progress_bar(steps, config)
     last_checkpoint = time.monotonic()
     try:
@@ -114,42 +91,87 @@ def simulate(
             try:
                 u = np.asarray(controller.step(t, q, v, q_ref, v_ref, a_ref), dtype=float)
             except SingularJacobianError as error:
-                reason, status = f"controller failed at t = {t:.4f} s: {error}", "diverged"
+                log.stop("diverged", f"controller failed at t = {t:.4f} s: {error}")
                 break
-            reason = divergence_reason(u, config.max_torque, "torque U", names, t)
-            if reason:
-                status = "diverged"
+            if log.stop("diverged", divergence_reason(u, config.max_torque, "torque U",
+                                                      names, t)):
                 break
             plant.step(u)
-            a = plant.last_acceleration
-            t_log[k] = t
-            for name, value in (("q", q), ("v", v), ("a", a), ("u", u),
-                                ("u_nc", controller.feedforward),
-                                ("disturbance", plant.last_disturbance),
-                                ("q_ref", q_ref), ("v_ref", v_ref), ("a_ref", a_ref)):
-                log[name][k] = value
-            lyapunov[k] = controller.lyapunov
-            logged = k + 1
-            reason = (
-                divergence_reason(plant.q, config.max_position, "position q", names, plant.t)
-                or divergence_reason(plant.v, config.max_velocity, "velocity v", names, plant.t))
-            if reason:
-                status = "diverged"
+            log.record(k, t, q, v, u, controller, q_ref, v_ref, a_ref)
+            if log.stop("diverged", (
+                    divergence_reason(plant.q, config.max_position, "position q", names, plant.t)
+                    or divergence_reason(plant.v, config.max_velocity, "velocity v", names,
+                                         plant.t))):
                 break
             if k % 256 == 0:
                 if bar is not None:
-                    bar.update(logged - bar.n)
+                    bar.update(log.rows - bar.n)
                 if checkpoint is not None and (
                         time.monotonic() - last_checkpoint >= config.checkpoint_every):
-                    checkpoint(snapshot())
+                    checkpoint(log.snapshot())
                     last_checkpoint = time.monotonic()
     except KeyboardInterrupt as interrupt:
-        status = "interrupted"
-        reason = f"interrupted ({interrupt or 'Ctrl-C'}) at t = {plant.t:.4f} s"
+        log.stop("interrupted", f"interrupted ({interrupt or 'Ctrl-C'}) at t = {plant.t:.4f} s")
     finally:
         if bar is not None:
             bar.close()
-    return snapshot()
+    return log.snapshot()
+
+
+class _Log:
+    """The rows of a run, pre-allocated; a row counts once all of it is written."""
+
+    NAMES = ("q", "v", "a", "u", "u_nc", "disturbance", "q_ref", "v_ref", "a_ref")
+
+    def __init__(self, plant: Plant, steps: int) -> None:
+        self.plant = plant
+        d = plant.model.nv
+        self.arrays = {name: np.full((steps, d), np.nan) for name in self.NAMES}
+        self.t = np.full(steps, np.nan)
+        self.lyapunov = np.full(steps, np.nan)
+        self.rows = 0
+        self.status: str = "completed"
+        self.reason: str | None = None
+
+    def record(self, k: int, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray,
+               controller: Controller, q_ref: np.ndarray, v_ref: np.ndarray,
+               a_ref: np.ndarray) -> None:
+        """Step k's row, after the plant has stepped (its acceleration and noise)."""
+        plant = self.plant
+        self.t[k] = t
+        for name, value in (("q", q), ("v", v), ("a", plant.last_acceleration), ("u", u),
+                            ("u_nc", controller.feedforward),
+                            ("disturbance", plant.last_disturbance),
+                            ("q_ref", q_ref), ("v_ref", v_ref), ("a_ref", a_ref)):
+            self.arrays[name][k] = value
+        self.lyapunov[k] = controller.lyapunov
+        self.rows = k + 1
+
+    def stop(self, status: str, reason: str | None) -> bool:
+        """Record why the run ends (``reason`` None: it does not); True when it ends."""
+        if reason is None:
+            return False
+        self.status, self.reason = status, reason
+        return True
+
+    def snapshot(self) -> Rollout:
+        """The rollout of the rows so far.
+
+        The model's torques are computed here, after the loop, with the payload of each
+        step, so that the loop itself stays lean.
+        """
+        n, plant = self.rows, self.plant
+        rows = np.arange(n)
+        arrays = {name: values[:n].copy() for name, values in self.arrays.items()}
+        arrays["u_rob"] = plant.inverse_dynamics_along(
+            rows, arrays["q"], arrays["v"], arrays["a"]) - arrays["disturbance"]
+        arrays["tau_ref"] = plant.inverse_dynamics_along(
+            rows, arrays["q_ref"], arrays["v_ref"], arrays["a_ref"])
+        return Rollout(
+            t=self.t[:n].copy(), lyapunov=self.lyapunov[:n].copy(), **arrays,
+            joint_names=tuple(plant.robot.joint_names), dt=plant.config.dt,
+            diverged=self.status == "diverged", interrupted=self.status == "interrupted",
+            stop_reason=self.reason, robot=plant.robot.description())
 
 
 def divergence_reason(values: np.ndarray, bound: float, what: str, names: list[str],

@@ -36,7 +36,7 @@ import numpy as np
 
 from .controllers.gains import gain_matrix
 from .controllers.neural import NeuralConfig
-from .exceptions import ConfigError, UnknownNameError
+from .exceptions import ConfigError, lookup
 from .identification import identify_inertia
 from .plant import Plant, PlantConfig
 from .references import Reference
@@ -305,9 +305,7 @@ def get_design(name: str) -> Callable[[DesignTask], GainDesign]:
     Raises:
         UnknownNameError: no such design.
     """
-    if name not in GAIN_DESIGNS:
-        raise UnknownNameError("gain design", name, GAIN_DESIGNS)
-    return GAIN_DESIGNS[name]
+    return lookup(GAIN_DESIGNS, "gain design", name)
 
 
 def paper_design(dof: int, dt: float, inertia: np.ndarray | None = None) -> GainDesign:

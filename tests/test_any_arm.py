@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 
 from rnc.catalog import load_robot
-from rnc.controllers.gains import gain_matrix
 from rnc.controllers.computed_torque import ComputedTorqueController
+from rnc.controllers.gains import gain_matrix
 from rnc.controllers.neural import NeuralController, network_output
 from rnc.identification import identify_inertia
 from rnc.plant import Plant

@@ -8,12 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from rnc.cli import main
-from rnc.exceptions import UrdfTooLargeError, UrdfValidationError
-from rnc.urdf_validation import UrdfLimits, check_urdf
-from rnc.exceptions import InvalidUrdfError
 from rnc.catalog import TABLE1_URDF
+from rnc.cli import main
+from rnc.exceptions import InvalidUrdfError, UrdfTooLargeError, UrdfValidationError
 from rnc.robot import Robot
+from rnc.urdf_validation import UrdfLimits, check_urdf
 
 CORPUS = Path(__file__).parent / "data" / "bad_urdf"
 

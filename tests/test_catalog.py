@@ -6,10 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rnc.catalog import REFUSED, ROBOTS, example_robot_data_share, load_robot
+from rnc.catalog import REFUSED, ROBOTS, TABLE1_URDF, example_robot_data_share, load_robot
 from rnc.exceptions import InvalidUrdfError, UnknownNameError
 from rnc.plant import Plant
-from rnc.catalog import TABLE1_URDF
 from rnc.robot import Robot
 
 
@@ -167,7 +166,7 @@ def test_so100_gripper_cannot_be_locked_and_says_so():
     share = example_robot_data_share()
     free = Robot.from_urdf(_refused_path("so100"), package_dirs=[share])
     assert "gripper" in free.joint_names and "gripper" in free.link_names  # the clash
-    with pytest.raises(InvalidUrdfError, match="could not lock joints.*gripper"):
+    with pytest.raises(InvalidUrdfError, match=r"could not lock joints.*gripper"):
         Robot.from_urdf(_refused_path("so100"), package_dirs=[share], lock_joints=["gripper"])
 
 

@@ -79,7 +79,7 @@ def test_weight_rate_is_pinv_times_bracket(d, m, damping):
     for _ in range(20):
         w1, w2, x = random_network(rng, d, m)
         bracket = rng.normal(0, 5, d)
-        u_nc, h = law.network_output(w1, w2, x)
+        h = law.network_output(w1, w2, x)[1]
         dw1, dw2 = law.weight_rate(x, h, 1 - h * h, w2, bracket, damping)
         jac = jacobians(w1, w2, x)[0]
         expected = pseudo_inverse(jac, damping) @ bracket
@@ -133,13 +133,15 @@ def test_one_step_follows_eqs_5_9_18():
 def test_a_batch_steps_as_its_members_alone():
     """One kernel over 4 arms with different constants equals 4 one-arm kernels."""
     rng = np.random.default_rng(3)
-    configs = [NeuralConfig(hidden=2, seed=s, psi=1.0 + s, damping=[1e-3, 1e-2][s % 2],
+    configs = [NeuralConfig(hidden=2, seed=s, psi=1.0 + s, damping=[0.0, 1e-3][s % 2],
                             u_dot_time_constant=0.02 * s, lambda1=10.0 + s)
                for s in range(4)]
     batch = NeuralKernel.from_configs(3, configs)
     alone = [NeuralKernel.from_configs(3, c) for c in configs]
+    q, v, q_ref = (rng.normal(0, 1, (4, 3)) for _ in range(3))
     for k in range(20):
-        q, v, q_ref = (rng.normal(0, 1, (4, 3)) for _ in range(3))
+        # A smooth motion (a random walk at 1 rad/s), as a real loop measures.
+        q, v = q + 1e-3 * v, v + 1e-3 * rng.normal(0, 10, (4, 3))
         u = batch.step(k * 1e-3, q, v, q_ref, np.zeros((4, 3)))
         for b, kernel in enumerate(alone):
             np.testing.assert_allclose(u[b], kernel.step(k * 1e-3, q[b], v[b], q_ref[b],
@@ -177,8 +179,8 @@ def test_controller_matches_the_reference_route_over_a_case():
     spec = SCENARIOS["hard_noise"].run_spec(
         duration=10.0, neural_overrides=neural_overrides(NeuralConfig(hidden=8)))
     ours = execute(robot, spec)
-    from rnc.runs import prepare
     from rnc.plant import Plant
+    from rnc.runs import prepare
 
     prepared = prepare(robot, spec)
     config = NeuralConfig(**{**neural_overrides(NeuralConfig(hidden=8)),

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from rnc.catalog import PAPER_QREF
 from rnc.controllers.neural import NeuralConfig
 from rnc.exceptions import UnknownNameError
-from rnc.catalog import PAPER_QREF
 from rnc.scenarios import SCENARIOS, get_scenario, run_scenario
 
 # Bounds of the core issue: final error and |mean U over the last second - G(theta_ref)|.

@@ -5,8 +5,8 @@ import pinocchio as pin
 import pytest
 from appendix_a import dynamics
 
-from rnc.exceptions import InvalidUrdfError, RncError, UnknownNameError, UrdfNotFoundError
 from rnc.catalog import TABLE1_URDF
+from rnc.exceptions import InvalidUrdfError, RncError, UnknownNameError, UrdfNotFoundError
 from rnc.robot import Robot
 
 

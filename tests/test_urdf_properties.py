@@ -8,9 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rnc.urdf_validation import check_urdf
 from rnc.exceptions import RncError
 from rnc.robot import Robot
+from rnc.urdf_validation import check_urdf
 
 finite = st.floats(-1.0, 1.0, allow_nan=False)
 

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..exceptions import UnknownNameError
+from ..exceptions import lookup
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -86,9 +86,7 @@ def get_controller(name: str) -> ControllerEntry:
     Raises:
         UnknownNameError: no controller of that name.
     """
-    if name not in CONTROLLERS:
-        raise UnknownNameError("controller", name, CONTROLLERS)
-    return CONTROLLERS[name]
+    return lookup(CONTROLLERS, "controller", name)
 
 
 _EXPORTS = {

@@ -12,8 +12,8 @@ import pinocchio as pin
 
 from ..exceptions import ConfigError
 from ..robot import Robot
-from .gains import GainLike, gain_matrix
 from .controller import Controller
+from .gains import GainLike, gain_matrix
 
 
 def scaled_model(robot: Robot, mass_scale: float) -> pin.Model:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .gains import gain_matrix
 from .controller import Controller
+from .gains import gain_matrix
 
 
 class PDController(Controller):

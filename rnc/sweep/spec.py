@@ -149,7 +149,7 @@ def payload_link(spec: SweepSpec, robot: Robot) -> str:
 
 def run_spec(spec: SweepSpec, robot: Robot, setting: dict[str, Any], seed: int) -> RunSpec:
     """The run of one setting and seed: the arm's default poses, a step to the target."""
-    loads = ()
+    loads: tuple[LoadChange, ...] = ()
     if setting["payload"] > 0:
         loads = (LoadChange(payload_link(spec, robot), setting["payload"],
                             spec.duration / 10),)

@@ -138,8 +138,10 @@ class NeuralKernel:
 
 
 def _per_arm(value: ArrayLike, vector: bool = True) -> float | np.ndarray:
-    """A per-arm scalar: a float for one arm; (N, 1) for a batch, to multiply per-joint
-    vectors (``vector``), else (N,)."""
+    """A per-arm scalar: a float for one arm, (N, 1) or (N,) for a batch.
+
+    (N, 1) multiplies per-joint vectors (``vector``); (N,) stays per arm.
+    """
     array = np.asarray(value, dtype=float)
     if array.ndim == 0:
         return float(array)

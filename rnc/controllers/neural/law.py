@@ -173,7 +173,8 @@ def weight_rate(x: np.ndarray, h: np.ndarray, slope: np.ndarray, w2: np.ndarray,
     return x[..., None] * (slope * _mv(w2, y))[..., None, :], h[..., None] * y[..., None, :]
 
 
-def _solve_gram(a: np.ndarray, c: np.ndarray, b: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+def _solve_gram(a: np.ndarray | float, c: np.ndarray | float, b: np.ndarray,
+                rhs: np.ndarray) -> np.ndarray:
     """Solve (a I + c B B^T) y = rhs; a, c: (...), B: (..., d, m), rhs: (..., d)."""
     d, m = b.shape[-2:]
     if m < d:
@@ -181,7 +182,7 @@ def _solve_gram(a: np.ndarray, c: np.ndarray, b: np.ndarray, rhs: np.ndarray) ->
         if isinstance(a, np.ndarray) and a.ndim:
             a = np.where(a == 0.0, np.nan, a)
         elif a == 0.0:
-            a = np.nan
+            a = np.float64(np.nan)
         # Woodbury: (a I + c B B^T)^-1 r = (r - c B (a I_m + c B^T B)^-1 B^T r) / a;
         # for m = 1 (the paper's), B is one column b and the m x m system a division.
         if m == 1:
