@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Run the neural controller with default settings on every arm of the catalog.
 
-For each arm: q0 = neutral (inside the limits), q_ref = q0 + 0.5 rad alternating, 10 s at
+For each arm: its default poses (the catalog's for table1, the paper's; else q0 = neutral inside
+the limits, q_ref = q0 + 0.5 rad alternating), 10 s at
 1 kHz, gains ``auto`` (model-free identification), without noise and with noise scaled to
 the arm (amplitude 5 rad/s^2 times each joint's inertia M_jj at q0: the noise alone would
 accelerate a joint by at most 5 rad/s^2); and a quintic move (2 s) without noise. Prints one

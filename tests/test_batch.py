@@ -50,14 +50,6 @@ def test_batch_equals_single_runs_and_masks_a_diverging_member():
     assert [row["diverged"] for row in result.rows()] == [False, False, False, True]
 
 
-def test_batch_e_u_is_the_round_trip_of_single_runs():
-    """E_U online in the batch is the ABA/RNEA round-off a single run's E_U measures."""
-    members = [BatchMember(PAPER_Q0, PAPER_QREF, NeuralConfig(seed=s), noise=1.0,
-                           noise_seed=s) for s in range(2)]
-    result = run_batch(load_robot("table1"), members, duration=0.5, compute_e_u=True)
-    assert np.all((result.e_u > 0) & (result.e_u < 1e-18))
-
-
 def test_batch_needs_one_hidden_size():
     members = [BatchMember(PAPER_Q0, PAPER_QREF, NeuralConfig(hidden=1)),
                BatchMember(PAPER_Q0, PAPER_QREF, NeuralConfig(hidden=2))]

@@ -95,12 +95,31 @@ def test_run_urdf_with_locks_and_paper_gains(tmp_path):
 
 def test_compare_writes_table_json_csv(tmp_path, capsys):
     out = tmp_path / "cmp"
-    assert main(["compare", "--robot", "table1", "--duration", "1", "--out", str(out),
+    assert main(["compare", "--robot", "table1", "--duration", "2", "--out", str(out),
                  "--quiet", "--no-figures"]) == 0
-    rows = json.loads((out / "compare.json").read_text())["runs"]
-    assert [row["controller"] for row in rows] == ["nc", "pd", "pdg", "ctc"]
-    assert (out / "compare.csv").read_text().splitlines()[0].startswith("controller,")
-    assert "ctc" in capsys.readouterr().out
+    rows = {row["controller"]: row for row in
+            json.loads((out / "compare.json").read_text())["runs"]}
+    assert list(rows) == ["nc", "pd", "pdg", "ctc"]
+    csv_rows = (out / "compare.csv").read_text().splitlines()
+    assert csv_rows[0].startswith("controller,") and len(csv_rows) == 5
+    for name, row in rows.items():
+        rollout = Rollout.load(out / f"{name}.npz")
+        assert row["max_final_error_rad"] == pytest.approx(rollout.final_error().max(),
+                                                           rel=1e-12)
+        assert row["rms_error_rad"] == pytest.approx(np.linalg.norm(rollout.rms_error()),
+                                                     rel=1e-12)
+    # PD leaves the steady error gravity causes; the same gains with the model's gravity
+    # (pdg) or the model's dynamics (ctc) remove it.
+    assert rows["pd"]["max_final_error_rad"] > 1e-3
+    assert rows["pdg"]["max_final_error_rad"] < 1e-8
+    assert rows["ctc"]["max_final_error_rad"] < 1e-8
+    # PD has no model part (U_NC = 0): its gap is the RMS of the reference torque itself.
+    pd = Rollout.load(out / "pd.npz")
+    assert rows["pd"]["feedforward_vs_rnea_ref_rms_N_m"] == pytest.approx(
+        np.linalg.norm(np.sqrt(np.mean(pd.tau_ref ** 2, axis=0))), rel=1e-12)
+    table = capsys.readouterr().out
+    for name, row in rows.items():
+        assert f"{row['max_final_error_rad']:13.2e}" in table.split(name, 1)[1].split("\n")[0]
 
 
 @pytest.mark.parametrize("argv,message", [

@@ -31,8 +31,19 @@ def test_scenario_converges(scenario_run):
 
 
 def test_e_u_is_round_off(scenario_run):
+    """E_U (eq. 20) compares U with RNEA of the motion ABA simulated from U: on one model
+    it measures that round trip (Pinocchio's round-off), not the controller. This is the
+    one test of it; the controller is judged by the tracking numbers below."""
     _, rollout, _ = scenario_run
     assert 0.0 < rollout.e_u() < 1e-18
+
+
+def test_network_learns_the_gravity_torque(scenario_run):
+    """Over the last second U_NC is within 0.5 N m of RNEA along the reference (G(theta_ref)
+    there) and the error stays within 1e-2 rad RMS: what the network adds to the PD part."""
+    _, rollout, _ = scenario_run
+    assert rollout.feedforward_error(1.0).max() < 0.5
+    assert rollout.rms_error(1.0).max() < 1e-2
 
 
 def test_load_change_is_in_force_at_the_end(scenario_run):
