@@ -127,12 +127,13 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     add_neural_options(parser)
 
 
-def spec_from_args(args: argparse.Namespace, controller: str) -> Any:
-    """The RunSpec of ``add_run_options``' flags."""
+def spec_from_args(args: argparse.Namespace) -> Any:
+    """The RunSpec of ``add_run_options``' flags (and ``--controller`` where there is one)."""
     from ..runs import RunSpec
 
     return RunSpec(
-        controller=controller, q0=args.q0, q_ref=args.qref, reference=args.reference,
+        controller=getattr(args, "controller", RunSpec.controller), q0=args.q0,
+        q_ref=args.qref, reference=args.reference,
         duration=args.duration, dt=args.dt, noise=args.noise, loads=tuple(args.load),
         gains=args.gains, seed=args.seed, mass_scale=args.mass_scale,
         move_time=args.move_time, frequency=args.frequency,

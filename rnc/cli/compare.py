@@ -21,7 +21,7 @@ def run(args: argparse.Namespace) -> int:
     from ..comparison import compare
 
     robot = robot_from_args(args)
-    comparison = compare(robot, spec_from_args(args, "nc"), progress=not args.quiet)
+    comparison = compare(robot, spec_from_args(args), progress=not args.quiet)
     title = None if args.no_figures else f"{robot.name}: {args.reference} reference"
     written = comparison.save(args.out, figure_title=title)
     print(comparison.table())

@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
         write_json(out / "summary.json", result.summary)
 
     with sigterm_as_interrupt():
-        result = execute(robot, spec_from_args(args, args.controller),
+        result = execute(robot, spec_from_args(args),
                          progress=not args.quiet, checkpoint=save,
                          checkpoint_every=args.checkpoint_every)
     save(result)

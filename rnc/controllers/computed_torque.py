@@ -12,7 +12,7 @@ import pinocchio as pin
 
 from ..exceptions import ConfigError
 from ..robot import Robot
-from .controller import Controller
+from .controller import Controller, Vec
 from .gains import GainLike, gain_matrix
 
 
@@ -55,17 +55,8 @@ class GravityCompensatedPD(_ModelBased):
         mass_scale: factor on every mass of the controller's model (1: exact).
     """
 
-    def step(
-        self,
-        t: float,
-        q: np.ndarray,
-        v: np.ndarray,
-        q_ref: np.ndarray,
-        v_ref: np.ndarray,
-        a_ref: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """See :meth:`Controller.step`."""
-        q, v, q_ref, v_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref)
+    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec) -> Vec:
+        """See :meth:`Controller.torque`."""
         self._feedforward = pin.computeGeneralizedGravity(self.model, self.data, q).copy()
         return self._feedforward - self.kp @ (q - q_ref) - self.kd @ (v - v_ref)
 
@@ -82,18 +73,8 @@ class ComputedTorqueController(_ModelBased):
         mass_scale: factor on every mass of the controller's model (1: exact).
     """
 
-    def step(
-        self,
-        t: float,
-        q: np.ndarray,
-        v: np.ndarray,
-        q_ref: np.ndarray,
-        v_ref: np.ndarray,
-        a_ref: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """See :meth:`Controller.step`."""
-        q, v, q_ref, v_ref, a_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref,
-                                                 a_ref=a_ref)
+    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec) -> Vec:
+        """See :meth:`Controller.torque`."""
         a_des = a_ref - self.kp @ (q - q_ref) - self.kd @ (v - v_ref)
         self._feedforward = pin.rnea(self.model, self.data, q, v, a_ref).copy()
         return pin.rnea(self.model, self.data, q, v, a_des).copy()

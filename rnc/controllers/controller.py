@@ -9,6 +9,9 @@ import numpy as np
 
 from ..exceptions import ConfigError
 
+#: A joint-space vector (length dof) [rad, rad/s, rad/s^2 or N m].
+Vec = np.ndarray
+
 
 class Controller(abc.ABC):
     """A joint-torque controller called once per control period.
@@ -23,7 +26,6 @@ class Controller(abc.ABC):
 
     dof: int
 
-    @abc.abstractmethod
     def step(
         self,
         t: float,
@@ -33,7 +35,7 @@ class Controller(abc.ABC):
         v_ref: np.ndarray,
         a_ref: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Compute the torque to apply now.
+        """Compute the torque to apply now: the inputs checked, then :meth:`torque`.
 
         Args:
             t: time [s].
@@ -41,11 +43,22 @@ class Controller(abc.ABC):
             v: measured joint velocities [rad/s].
             q_ref: reference positions [rad].
             v_ref: reference velocities [rad/s].
-            a_ref: reference accelerations [rad/s^2], for controllers that use them.
+            a_ref: reference accelerations [rad/s^2] (None: zero), for controllers that
+                use them.
 
         Returns:
             The joint torques U [N m].
+
+        Raises:
+            ConfigError: a vector has the wrong length or a non-finite entry.
         """
+        q, v, q_ref, v_ref, a_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref,
+                                                 a_ref=a_ref)
+        return self.torque(float(t), q, v, q_ref, v_ref, a_ref)
+
+    @abc.abstractmethod
+    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec) -> Vec:
+        """The controller's law, on inputs :meth:`step` has checked (float arrays of dof)."""
 
     def _inputs(self, **values: np.ndarray | None) -> list[np.ndarray]:
         """The step's vectors as float arrays, checked for shape and finiteness.

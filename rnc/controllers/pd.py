@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .controller import Controller
+from .controller import Controller, Vec
 from .gains import gain_matrix
 
 
@@ -23,15 +23,6 @@ class PDController(Controller):
         self.kp = gain_matrix(kp, dof, "kp")
         self.kd = gain_matrix(kd, dof, "kd")
 
-    def step(
-        self,
-        t: float,
-        q: np.ndarray,
-        v: np.ndarray,
-        q_ref: np.ndarray,
-        v_ref: np.ndarray,
-        a_ref: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """See :meth:`Controller.step`."""
-        q, v, q_ref, v_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref)
+    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec) -> Vec:
+        """See :meth:`Controller.torque`."""
         return -self.kp @ (q - q_ref) - self.kd @ (v - v_ref)

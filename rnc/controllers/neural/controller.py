@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...exceptions import ConfigError
-from ..controller import Controller
+from ..controller import Controller, Vec
 from .config import NeuralConfig
 from .kernel import NeuralKernel
 
@@ -62,15 +62,6 @@ class NeuralController(Controller):
         """V of eq. 9 at the last step (NaN before the first)."""
         return float(self.kernel.lyapunov)
 
-    def step(
-        self,
-        t: float,
-        q: np.ndarray,
-        v: np.ndarray,
-        q_ref: np.ndarray,
-        v_ref: np.ndarray,
-        a_ref: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """See :meth:`Controller.step`; ``a_ref`` is not used."""
-        q, v, q_ref, v_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref)
-        return self.kernel.step(float(t), q, v, q_ref, v_ref)
+    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec) -> Vec:
+        """See :meth:`Controller.torque`; ``a_ref`` is not used."""
+        return self.kernel.step(t, q, v, q_ref, v_ref)

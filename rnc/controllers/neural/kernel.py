@@ -14,8 +14,16 @@ from numpy.typing import ArrayLike
 
 from ...exceptions import ConfigError, SingularJacobianError
 from ..gains import gain_matrix
-from . import law
 from .config import NeuralConfig
+from .law import (
+    control_torque,
+    input_sensitivity,
+    law_bracket,
+    low_pass,
+    lyapunov,
+    network_output,
+    weight_rate,
+)
 
 
 class NeuralKernel:
@@ -118,21 +126,21 @@ class NeuralKernel:
                 raise ConfigError(f"time must increase between steps: {self.t_prev} -> {t}")
             self.w1 += dt * self.dw1
             self.w2 += dt * self.dw2
-        u_nc, h = law.network_output(self.w1, self.w2, x)
+        u_nc, h = network_output(self.w1, self.w2, x)
         phi = q - q_ref
-        u, e = law.control_torque(u_nc, self.lambda1, self.lambda2, phi, v - v_ref)
+        u, e = control_torque(u_nc, self.lambda1, self.lambda2, phi, v - v_ref)
         if not first:
-            self.u_dot = law.low_pass(self.u_dot, (u - self.u_prev) / dt, dt, self.tau_u)
-            self.x_dot = law.low_pass(self.x_dot, (x - self.x_prev) / dt, dt, self.tau_x)
+            self.u_dot = low_pass(self.u_dot, (u - self.u_prev) / dt, dt, self.tau_u)
+            self.x_dot = low_pass(self.x_dot, (x - self.x_prev) / dt, dt, self.tau_x)
         slope = 1.0 - h * h
-        bracket = law.law_bracket(
-            self.u_dot, e, law.input_sensitivity(self.w1, self.w2, slope, self.x_dot), phi,
+        bracket = law_bracket(
+            self.u_dot, e, input_sensitivity(self.w1, self.w2, slope, self.x_dot), phi,
             beta=self.beta, psi=self.psi, phi_gain=self.phi_gain)
-        self.dw1, self.dw2 = law.weight_rate(x, h, slope, self.w2, bracket, self.damping)
+        self.dw1, self.dw2 = weight_rate(x, h, slope, self.w2, bracket, self.damping)
         if self._check_rank and not np.isfinite(self.dw2).all():
             raise SingularJacobianError(
                 "dU_NC/dW has lost rank (J J^T singular); set a damping > 0")
-        self.lyapunov = law.lyapunov(e, phi, self.phi_gain_inv, self.lambda1)
+        self.lyapunov = lyapunov(e, phi, self.phi_gain_inv, self.lambda1)
         self.t_prev, self.u_prev, self.x_prev, self.u_nc = t, u, x, u_nc
         return u
 
