@@ -7,15 +7,18 @@ the figures that count. ``rnc bench`` and ``scripts/bench.py`` print them.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from collections.abc import Callable, Sequence
-from typing import Any
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
 from .catalog import load_robot
 from .robot import Robot
+
+if TYPE_CHECKING:
+    from .tuning import GainDesign
 
 ROBOTS = ("table1", "ur5", "panda")
 BATCH_SIZES = (1, 100, 1000)
@@ -40,27 +43,77 @@ def _poses(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 
 def bench_robot(robot: Robot, steps: int = 2000, batch_steps: int = 200,
                 batch_sizes: Sequence[int] = BATCH_SIZES, threads: int = 2) -> dict[str, Any]:
-    """All figures for one arm (``*_us``: microseconds; ``*_ns``: nanoseconds)."""
-    from .batch import BatchMember, run_batch
-    from .controllers.neural import NeuralController
-    from .plant import Plant
-    from .references import StepReference
-    from .runs import run_seeds
-    from .simulation import SimulationConfig, simulate
+    """All figures for one arm (``*_us``: microseconds; ``*_ns``: nanoseconds).
+
+    Args:
+        robot: the arm.
+        steps: steps per timed single-arm measurement.
+        batch_steps: steps per batch run.
+        batch_sizes: arms per batch, one measurement each.
+        threads: worker threads of the batch engine.
+
+    Returns:
+        The figures, keyed as printed by :func:`table`.
+    """
     from .tuning import design_gains
 
+    q0, q_ref = _poses(robot)
+    dt = 1e-3
+    design = design_gains(robot.mass_matrix(q0), dt)
+    figures: dict[str, Any] = {
+        "aba_call_us": _aba_call_us(robot, q0, steps),
+        "floor_pdg_loop_us_per_step": _floor_loop_us(robot, q0, q_ref, design, steps, dt),
+        "nc_step_us": _controller_step_us(robot, q0, q_ref, design, steps, dt),
+        "nc_closed_loop_us_per_step": _closed_loop_us(robot, q0, q_ref, design, steps, dt),
+        "hidden": design.neural.hidden,
+    }
+    batch, setup = _batch_figures(robot, q0, q_ref, design, batch_steps, batch_sizes, dt,
+                                  threads)
+    figures["batch_ns_per_arm_step"] = batch
+    figures["batch_setup_ms"] = setup
+    figures["ratios"] = {
+        "nc_step_over_aba": figures["nc_step_us"] / figures["aba_call_us"],
+        "nc_closed_loop_over_floor": figures["nc_closed_loop_us_per_step"]
+        / figures["floor_pdg_loop_us_per_step"],
+    }
+    return figures
+
+
+def _aba_call_us(robot: Robot, q0: np.ndarray, steps: int) -> float:
+    """Time of one bare ``pin.aba`` call at rest [us]: the floor of any step.
+
+    Args:
+        robot: the arm.
+        q0: the configuration [rad or m].
+        steps: calls timed.
+    """
     model = robot.model
     data = model.createData()
-    q0, q_ref = _poses(robot)
     v0, tau0 = np.zeros(robot.nv), np.zeros(robot.nv)
-    dt = 1e-3
 
     def aba_calls() -> None:
         for _ in range(steps):
             pin.aba(model, data, q0, v0, tau0)
 
-    design = design_gains(robot.mass_matrix(q0), dt)
+    return _best(aba_calls) / steps * 1e6
+
+
+def _floor_loop_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray, design: GainDesign,
+                   steps: int, dt: float) -> float:
+    """Time per step of a bare PD + gravity loop in Python [us]: the closed loop's floor.
+
+    Args:
+        robot: the arm.
+        q0: the start configuration [rad or m].
+        q_ref: the target configuration [rad or m].
+        design: the gains; only ``kp`` and ``kd`` are used.
+        steps: steps timed.
+        dt: the step [s].
+    """
+    model = robot.model
+    data = model.createData()
     kp, kd = design.kp, design.kd
+    v0 = np.zeros(robot.nv)
 
     def floor_loop() -> None:
         q, v = q0.copy(), v0.copy()
@@ -70,23 +123,81 @@ def bench_robot(robot: Robot, steps: int = 2000, batch_steps: int = 200,
             v = v + dt * a
             q = q + dt * v
 
+    return _best(floor_loop) / steps * 1e6
+
+
+def _controller_step_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray,
+                        design: GainDesign, steps: int, dt: float) -> float:
+    """Time of one neural controller step, without the plant [us].
+
+    Args:
+        robot: the arm.
+        q0: the measured configuration, held fixed [rad or m].
+        q_ref: the reference configuration [rad or m].
+        design: the gains; ``neural`` configures the controller.
+        steps: steps timed.
+        dt: the step [s].
+    """
+    from .controllers.neural import NeuralController
+
+    v0 = np.zeros(robot.nv)
+
     def controller_steps() -> None:
         controller = NeuralController(robot.nv, design.neural)
         zeros = np.zeros(robot.nv)
         for k in range(steps):
             controller.step(k * dt, q0, v0, q_ref, zeros)
 
+    return _best(controller_steps) / steps * 1e6
+
+
+def _closed_loop_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray, design: GainDesign,
+                    steps: int, dt: float) -> float:
+    """Time per step of a full :func:`~rnc.simulation.simulate` run [us].
+
+    Args:
+        robot: the arm.
+        q0: the start configuration [rad or m].
+        q_ref: the step reference [rad or m].
+        design: the gains; ``neural`` configures the controller.
+        steps: steps simulated.
+        dt: the step [s].
+    """
+    from .controllers.neural import NeuralController
+    from .plant import Plant
+    from .references import StepReference
+    from .simulation import SimulationConfig, simulate
+
     def closed_loop() -> None:
         simulate(Plant(robot, q0=q0), NeuralController(robot.nv, design.neural),
                  StepReference(tuple(q_ref)), SimulationConfig(duration=(steps - 1) * dt))
 
-    figures: dict[str, Any] = {
-        "aba_call_us": _best(aba_calls) / steps * 1e6,
-        "floor_pdg_loop_us_per_step": _best(floor_loop) / steps * 1e6,
-        "nc_step_us": _best(controller_steps) / steps * 1e6,
-        "nc_closed_loop_us_per_step": _best(closed_loop, 3) / steps * 1e6,
-        "hidden": design.neural.hidden,
-    }
+    # A whole simulation is slow; three runs suffice to find an undisturbed one.
+    return _best(closed_loop, 3) / steps * 1e6
+
+
+def _batch_figures(robot: Robot, q0: np.ndarray, q_ref: np.ndarray, design: GainDesign,
+                   batch_steps: int, batch_sizes: Sequence[int], dt: float,
+                   threads: int) -> tuple[dict[str, float], dict[str, float]]:
+    """Time the batch engine at each size, best of three runs.
+
+    Args:
+        robot: the arm.
+        q0: every member's start configuration [rad or m].
+        q_ref: every member's target configuration [rad or m].
+        design: the gains; members differ only in the neural seed.
+        batch_steps: steps per run.
+        batch_sizes: members per batch.
+        dt: the step [s].
+        threads: worker threads.
+
+    Returns:
+        Loop time per arm-step [ns] and one-off setup time [ms], each keyed by the size
+        as a string.
+    """
+    from .batch import BatchMember, run_batch
+    from .runs import run_seeds
+
     batch, setup = {}, {}
     for size in batch_sizes:
         members = [BatchMember(tuple(q0), tuple(q_ref),
@@ -98,14 +209,7 @@ def bench_robot(robot: Robot, steps: int = 2000, batch_steps: int = 200,
         # Per arm-step of the loop; the one-off setup is reported beside it.
         batch[str(size)] = (best.wall_time - best.setup_time) / (size * batch_steps) * 1e9
         setup[str(size)] = best.setup_time * 1e3
-    figures["batch_ns_per_arm_step"] = batch
-    figures["batch_setup_ms"] = setup
-    figures["ratios"] = {
-        "nc_step_over_aba": figures["nc_step_us"] / figures["aba_call_us"],
-        "nc_closed_loop_over_floor": figures["nc_closed_loop_us_per_step"]
-        / figures["floor_pdg_loop_us_per_step"],
-    }
-    return figures
+    return batch, setup
 
 
 def run(robots: Sequence[str] = ROBOTS, **kwargs: Any) -> dict[str, dict[str, Any]]:

@@ -164,58 +164,158 @@ def export_html(
         raise ReplayError(f"fps must be > 0, got {fps}")
     if len(rollout.t) == 0:
         raise ReplayError("the rollout is empty: nothing to replay")
-    try:
-        import meshcat
-        import meshcat.animation
-        import meshcat.geometry as mg
-        import pinocchio as pin
-        from pinocchio.visualize import MeshcatVisualizer
-    except ImportError as error:
-        raise ReplayError(f"replays need meshcat: {error}") from error
+    _require_meshcat()
     if robot is None:
-        if not rollout.robot:
-            raise ReplayError("the rollout does not say which robot it is; pass robot=")
-        robot = Robot.from_description(rollout.robot)
+        robot = _rollout_robot(rollout)
     try:
-        window = _SceneWindow()
-        viewer = meshcat.Visualizer(window=window)
-        arm = MeshcatVisualizer(robot.model, None, robot.visual_model)
-        arm.initViewer(viewer=viewer)
-        arm.loadViewerModel(rootNodeName="arm")
-        shadow = None
-        if ghost:
-            shadow = MeshcatVisualizer(robot.model, None, robot.visual_model)
-            shadow.initViewer(viewer=viewer)
-            shadow.loadViewerModel(rootNodeName="reference", visual_color=list(GHOST_RGBA))
-        times = np.arange(0.0, rollout.duration + 0.5 / fps, 1.0 / fps)
-        rows = np.clip(np.searchsorted(rollout.t, times), 0, len(rollout.t) - 1)
-        animation = meshcat.animation.Animation(default_framerate=fps)
-        for frame, row in enumerate(rows):
-            with animation.at_frame(viewer, frame) as target:
-                for visualizer, q in ((arm, rollout.q[row]), (shadow, rollout.q_ref[row])):
-                    if visualizer is None:
-                        continue
-                    visualizer.viewer = target
-                    visualizer.display(q)
-                    visualizer.viewer = viewer
-        if end_effector_path:
-            frame_id = end_effector_frame(robot)
-            data = robot.model.createData()
-            points = []
-            for row in range(0, len(rollout.t), max(1, len(rollout.t) // 2000)):
-                pin.framesForwardKinematics(robot.model, data, rollout.q[row])
-                points.append(data.oMf[frame_id].translation.copy())
-            viewer["end_effector_path"].set_object(mg.Line(
-                mg.PointsGeometry(np.array(points).T),
-                mg.LineBasicMaterial(color=PATH_COLOR, linewidth=2)))
-        viewer.set_animation(animation, play=True, repetitions=1)
-        html = window.html(title)
+        html, frames = _render_page(rollout, robot, fps=fps, ghost=ghost,
+                                    end_effector_path=end_effector_path, title=title)
     except RncError:
         raise
     except Exception as error:
+        # meshcat and pinocchio raise anything; callers need one error type to catch.
         raise ReplayError(f"replay export failed: {type(error).__name__}: {error}") from error
     target_path = write_atomic(path, lambda handle: handle.write(html.encode()))
     return ReplayInfo(
-        path=target_path, size_bytes=target_path.stat().st_size, frames=len(rows), fps=fps,
+        path=target_path, size_bytes=target_path.stat().st_size, frames=frames, fps=fps,
         seconds=time.perf_counter() - start,
         geometries=tuple(obj.name for obj in robot.visual_model.geometryObjects))
+
+
+def _require_meshcat() -> None:
+    """Import the optional replay dependencies up front, before any work is done.
+
+    Raises:
+        ReplayError: one of them is missing.
+    """
+    # Imported only to fail early; the steps below import what they use.
+    try:
+        import meshcat
+        import meshcat.animation
+        import meshcat.geometry  # noqa: F401
+        import pinocchio  # noqa: F401
+        from pinocchio.visualize import MeshcatVisualizer  # noqa: F401
+    except ImportError as error:
+        raise ReplayError(f"replays need meshcat: {error}") from error
+
+
+def _rollout_robot(rollout: Rollout) -> Robot:
+    """The arm named by ``rollout.robot``.
+
+    Raises:
+        ReplayError: the rollout names no robot.
+    """
+    if not rollout.robot:
+        raise ReplayError("the rollout does not say which robot it is; pass robot=")
+    return Robot.from_description(rollout.robot)
+
+
+def _render_page(rollout: Rollout, robot: Robot, *, fps: float, ghost: bool,
+                 end_effector_path: bool, title: str) -> tuple[str, int]:
+    """Build the scene and its animation in memory and render them as one HTML page.
+
+    Args:
+        rollout: the run, not empty.
+        robot: the arm.
+        fps: animation frame rate [1/s], > 0.
+        ghost: draw a translucent arm along the reference.
+        end_effector_path: draw the end effector's path as a line.
+        title: the page title.
+
+    Returns:
+        The page and its number of animation frames.
+    """
+    import meshcat
+
+    window = _SceneWindow()
+    viewer = meshcat.Visualizer(window=window)
+    arm, shadow = _load_arms(viewer, robot, ghost)
+    rows = _frame_rows(rollout, fps)
+    animation = _animate(viewer, rollout, rows, fps, arm, shadow)
+    if end_effector_path:
+        _draw_end_effector_path(viewer, rollout, robot)
+    viewer.set_animation(animation, play=True, repetitions=1)
+    return window.html(title), len(rows)
+
+
+def _load_arms(viewer: Any, robot: Robot, ghost: bool) -> tuple[Any, Any | None]:
+    """Send the arm's visuals, and the reference arm's if ``ghost``, to ``viewer``.
+
+    Args:
+        viewer: the meshcat visualizer.
+        robot: the arm.
+        ghost: also load a translucent copy for the reference.
+
+    Returns:
+        Pinocchio's visualizer of the arm and of the reference arm (None without ghost).
+    """
+    from pinocchio.visualize import MeshcatVisualizer
+
+    arm = MeshcatVisualizer(robot.model, None, robot.visual_model)
+    arm.initViewer(viewer=viewer)
+    arm.loadViewerModel(rootNodeName="arm")
+    if not ghost:
+        return arm, None
+    shadow = MeshcatVisualizer(robot.model, None, robot.visual_model)
+    shadow.initViewer(viewer=viewer)
+    shadow.loadViewerModel(rootNodeName="reference", visual_color=list(GHOST_RGBA))
+    return arm, shadow
+
+
+def _frame_rows(rollout: Rollout, fps: float) -> np.ndarray:
+    """The log rows shown at each animation frame, sampled at ``fps`` [1/s]."""
+    times = np.arange(0.0, rollout.duration + 0.5 / fps, 1.0 / fps)
+    return np.clip(np.searchsorted(rollout.t, times), 0, len(rollout.t) - 1)
+
+
+def _animate(viewer: Any, rollout: Rollout, rows: np.ndarray, fps: float, arm: Any,
+             shadow: Any | None) -> Any:
+    """Record the arm's (and the reference arm's) pose at every frame.
+
+    Args:
+        viewer: the meshcat visualizer the arms were loaded into.
+        rollout: the run.
+        rows: the log row shown at each frame.
+        fps: frame rate [1/s].
+        arm: Pinocchio's visualizer of the arm.
+        shadow: Pinocchio's visualizer of the reference arm, or None.
+
+    Returns:
+        The meshcat animation, holding only per-frame transforms.
+    """
+    import meshcat.animation
+
+    animation = meshcat.animation.Animation(default_framerate=fps)
+    for frame, row in enumerate(rows):
+        with animation.at_frame(viewer, frame) as target:
+            for visualizer, q in ((arm, rollout.q[row]), (shadow, rollout.q_ref[row])):
+                if visualizer is None:
+                    continue
+                # display() sends to its viewer; point it at the frame for one call only.
+                visualizer.viewer = target
+                visualizer.display(q)
+                visualizer.viewer = viewer
+    return animation
+
+
+def _draw_end_effector_path(viewer: Any, rollout: Rollout, robot: Robot) -> None:
+    """Draw the end effector's path over the run as a line.
+
+    Args:
+        viewer: the meshcat visualizer.
+        rollout: the run.
+        robot: the arm.
+    """
+    import meshcat.geometry as mg
+    import pinocchio as pin
+
+    frame_id = end_effector_frame(robot)
+    data = robot.model.createData()
+    points = []
+    # At most about 2000 points: enough for a smooth line, small enough for the page.
+    for row in range(0, len(rollout.t), max(1, len(rollout.t) // 2000)):
+        pin.framesForwardKinematics(robot.model, data, rollout.q[row])
+        points.append(data.oMf[frame_id].translation.copy())
+    viewer["end_effector_path"].set_object(mg.Line(
+        mg.PointsGeometry(np.array(points).T),
+        mg.LineBasicMaterial(color=PATH_COLOR, linewidth=2)))

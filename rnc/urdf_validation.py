@@ -211,24 +211,76 @@ class _Checker:
     def _joint(self, joint: ET.Element, name: str, links: set[str],
                parent_of: dict[str, str], joint_of: dict[str, ET.Element],
                summary: UrdfSummary) -> None:
+        """Check one ``<joint>`` and record where it sits in the tree.
+
+        Args:
+            joint: the ``<joint>`` element.
+            name: its name (or the placeholder given to an unnamed joint).
+            links: the names of every link in the file.
+            parent_of: child link -> parent link, filled in here.
+            joint_of: child link -> the joint above it, filled in here.
+            summary: receives the joint's mimic relation, if it has one.
+        """
         where = f"joint {name!r}"
         kind = joint.get("type")
+        self._joint_type(kind, where)
+        self._mimic(joint, name, kind, where, summary)
+        self._joint_links(joint, where, links, parent_of, joint_of)
+        self._origin(joint, where)
+        if kind in ("revolute", "continuous", "prismatic"):
+            self._axis(joint, where)
+        if kind in ("revolute", "prismatic"):
+            self._limit(joint, kind, where)
+        self._dynamics(joint, where)
+
+    def _joint_type(self, kind: str | None, where: str) -> None:
+        """Refuse joint types rnc cannot drive and types URDF does not define.
+
+        Args:
+            kind: the ``type`` attribute, None when absent.
+            where: the joint, as problems name it.
+        """
         if kind in REFUSED_JOINTS:
             self.problem(f"{where}: type {kind!r} is refused: {REFUSED_JOINTS[kind]}")
         elif kind not in SUPPORTED_JOINTS:
             self.problem(f"{where}: unknown type {kind!r}; valid types: "
                          + ", ".join(SUPPORTED_JOINTS))
+
+    def _mimic(self, joint: ET.Element, name: str, kind: str | None, where: str,
+               summary: UrdfSummary) -> None:
+        """Accept a movable ``<mimic>`` joint only when one side of it is locked.
+
+        Args:
+            joint: the ``<joint>`` element.
+            name: its name.
+            kind: its ``type`` attribute; a fixed joint's ``<mimic>`` is ignored.
+            where: the joint, as problems name it.
+            summary: receives ``name -> (mimicked joint, multiplier, offset)``.
+        """
         mimic = joint.find("mimic")
-        if mimic is not None and kind != "fixed" and not (
-                name in self.locked or mimic.get("joint") in self.locked):
+        if mimic is None or kind == "fixed":
+            return
+        if not (name in self.locked or mimic.get("joint") in self.locked):
             self.problem(f"{where}: <mimic> is refused: a mimic joint is not driven "
                          "independently; lock it (or the joint it mimics) or remove <mimic>")
-        elif mimic is not None and kind != "fixed":
-            multiplier = self._numbers(mimic.get("multiplier"), 1, f"{where} <mimic multiplier>",
-                                       (1,))
-            offset = self._numbers(mimic.get("offset"), 1, f"{where} <mimic offset>", (0,))
-            if multiplier is not None and offset is not None:
-                summary.mimics[name] = (mimic.get("joint", ""), multiplier[0], offset[0])
+            return
+        multiplier = self._numbers(mimic.get("multiplier"), 1, f"{where} <mimic multiplier>",
+                                   (1,))
+        offset = self._numbers(mimic.get("offset"), 1, f"{where} <mimic offset>", (0,))
+        if multiplier is not None and offset is not None:
+            summary.mimics[name] = (mimic.get("joint", ""), multiplier[0], offset[0])
+
+    def _joint_links(self, joint: ET.Element, where: str, links: set[str],
+                     parent_of: dict[str, str], joint_of: dict[str, ET.Element]) -> None:
+        """Check the joint's parent and child links and hang the child under the parent.
+
+        Args:
+            joint: the ``<joint>`` element.
+            where: the joint, as problems name it.
+            links: the names of every link in the file.
+            parent_of: child link -> parent link, filled in here.
+            joint_of: child link -> the joint above it, filled in here.
+        """
         parent = joint.find("parent")
         child = joint.find("child")
         parent_name = parent.get("link") if parent is not None else None
@@ -238,46 +290,69 @@ class _Checker:
                 self.problem(f"{where}: no <{role} link=...>")
             elif link not in links:
                 self.problem(f"{where}: {role} link {link!r} does not exist")
-        if child_name is not None and parent_name is not None:
-            if child_name in parent_of:
-                self.problem(f"link {child_name!r} has two parents ({parent_of[child_name]!r} "
-                             f"and {parent_name!r}); a URDF is a tree: remove one joint")
-            else:
-                parent_of[child_name] = parent_name
-                joint_of[child_name] = joint
-        self._origin(joint, where)
-        if kind in ("revolute", "continuous", "prismatic"):
-            axis = joint.find("axis")
-            values = self._numbers(axis.get("xyz") if axis is not None else None, 3,
-                                   f"{where} <axis xyz>", (1, 0, 0))
-            if values is not None and np.linalg.norm(values) < 1e-9:
-                self.problem(f"{where}: the axis {_fmt(values)} is zero; give a non-zero "
-                             "direction")
-        if kind in ("revolute", "prismatic"):
-            limit = joint.find("limit")
-            if limit is None:
-                self.problem(f"{where}: a {kind} joint needs <limit lower upper effort "
-                             "velocity>")
-            else:
-                lower = self._numbers(limit.get("lower"), 1, f"{where} <limit lower>", (0,))
-                upper = self._numbers(limit.get("upper"), 1, f"{where} <limit upper>", (0,))
-                for attribute in ("effort", "velocity"):
-                    value = self._numbers(limit.get(attribute), 1,
-                                          f"{where} <limit {attribute}>")
-                    if value is not None and value[0] < 0:
-                        self.problem(f"{where}: <limit {attribute}> is negative")
-                # lower = upper = 0 is how some files say "no position limit".
-                unlimited = lower is not None and upper is not None and lower[0] == upper[0] == 0
-                if lower is not None and upper is not None and not (
-                        lower[0] < upper[0] or unlimited):
-                    self.problem(f"{where}: limit lower {lower[0]} is not below upper "
-                                 f"{upper[0]}; use lower < upper")
+        if child_name is None or parent_name is None:
+            return
+        if child_name in parent_of:
+            self.problem(f"link {child_name!r} has two parents ({parent_of[child_name]!r} "
+                         f"and {parent_name!r}); a URDF is a tree: remove one joint")
+        else:
+            parent_of[child_name] = parent_name
+            joint_of[child_name] = joint
+
+    def _axis(self, joint: ET.Element, where: str) -> None:
+        """Check a movable joint's axis: three finite numbers, not all zero.
+
+        Args:
+            joint: the ``<joint>`` element.
+            where: the joint, as problems name it.
+        """
+        axis = joint.find("axis")
+        values = self._numbers(axis.get("xyz") if axis is not None else None, 3,
+                               f"{where} <axis xyz>", (1, 0, 0))
+        if values is not None and np.linalg.norm(values) < 1e-9:
+            self.problem(f"{where}: the axis {_fmt(values)} is zero; give a non-zero "
+                         "direction")
+
+    def _limit(self, joint: ET.Element, kind: str, where: str) -> None:
+        """Check a bounded joint's ``<limit>``: effort and velocity >= 0, lower < upper.
+
+        Args:
+            joint: the ``<joint>`` element.
+            kind: its type, ``"revolute"`` or ``"prismatic"``.
+            where: the joint, as problems name it.
+        """
+        limit = joint.find("limit")
+        if limit is None:
+            self.problem(f"{where}: a {kind} joint needs <limit lower upper effort "
+                         "velocity>")
+            return
+        lower = self._numbers(limit.get("lower"), 1, f"{where} <limit lower>", (0,))
+        upper = self._numbers(limit.get("upper"), 1, f"{where} <limit upper>", (0,))
+        for attribute in ("effort", "velocity"):
+            value = self._numbers(limit.get(attribute), 1, f"{where} <limit {attribute}>")
+            if value is not None and value[0] < 0:
+                self.problem(f"{where}: <limit {attribute}> is negative")
+        if lower is None or upper is None:
+            return
+        # lower = upper = 0 is how some files say "no position limit".
+        unlimited = lower[0] == upper[0] == 0
+        if not (lower[0] < upper[0] or unlimited):
+            self.problem(f"{where}: limit lower {lower[0]} is not below upper "
+                         f"{upper[0]}; use lower < upper")
+
+    def _dynamics(self, joint: ET.Element, where: str) -> None:
+        """Check that the ``<dynamics>`` damping and friction given are finite numbers.
+
+        Args:
+            joint: the ``<joint>`` element.
+            where: the joint, as problems name it.
+        """
         dynamics = joint.find("dynamics")
-        if dynamics is not None:
-            for attribute in ("damping", "friction"):
-                if dynamics.get(attribute) is not None:
-                    self._numbers(dynamics.get(attribute), 1,
-                                  f"{where} <dynamics {attribute}>")
+        if dynamics is None:
+            return
+        for attribute in ("damping", "friction"):
+            if dynamics.get(attribute) is not None:
+                self._numbers(dynamics.get(attribute), 1, f"{where} <dynamics {attribute}>")
 
     def _topology(self, links: list[str], parent_of: dict[str, str]) -> None:
         roots = [name for name in links if name not in parent_of]
@@ -297,11 +372,33 @@ class _Checker:
                 seen.add(link)
 
     def _inertial(self, link: ET.Element, name: str) -> None:
+        """Check a link's ``<inertial>``, if it has one, and add its mass to the total.
+
+        Args:
+            link: the ``<link>`` element.
+            name: its name.
+        """
         inertial = link.find("inertial")
         if inertial is None:
             return
         where = f"link {name!r} <inertial>"
         self._origin(inertial, where)
+        mass = self._mass(inertial, where)
+        tensor = self._inertia_tensor(inertial, where)
+        if tensor is None or mass is None or mass[0] < 0:
+            return
+        self._inertia_physical(tensor, mass[0], where)
+
+    def _mass(self, inertial: ET.Element, where: str) -> np.ndarray | None:
+        """Read ``<mass value>`` [kg]; refuse a negative one, add a valid one to the total.
+
+        Args:
+            inertial: the ``<inertial>`` element.
+            where: the inertial, as problems name it.
+
+        Returns:
+            The mass as a one-element array [kg], or None when it is missing or unreadable.
+        """
         mass_element = inertial.find("mass")
         mass = self._numbers(mass_element.get("value") if mass_element is not None else None,
                              1, f"{where} <mass value>")
@@ -309,23 +406,41 @@ class _Checker:
             self.problem(f"{where}: mass {mass[0]} kg is negative; masses are >= 0")
         elif mass is not None:
             self.total_mass += float(mass[0])
+        return mass
+
+    def _inertia_tensor(self, inertial: ET.Element, where: str) -> np.ndarray | None:
+        """Read ``<inertia>`` into a symmetric 3x3 tensor [kg m^2].
+
+        Args:
+            inertial: the ``<inertial>`` element.
+            where: the inertial, as problems name it.
+
+        Returns:
+            The tensor, or None when ``<inertia>`` is missing or one moment is unreadable.
+        """
         element = inertial.find("inertia")
         if element is None:
             self.problem(f"{where}: no <inertia>; add ixx iyy izz (and ixy ixz iyz)")
-            return
-        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+            return None
         values = {}
-        for key in keys:
+        for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
             number = self._numbers(element.get(key), 1, f"{where} <inertia {key}>", (0,))
             if number is None:
-                return
+                return None
             values[key] = number[0]
-        tensor = np.array([[values["ixx"], values["ixy"], values["ixz"]],
-                           [values["ixy"], values["iyy"], values["iyz"]],
-                           [values["ixz"], values["iyz"], values["izz"]]])
-        if mass is None or mass[0] < 0:
-            return
-        if mass[0] == 0:
+        return np.array([[values["ixx"], values["ixy"], values["ixz"]],
+                         [values["ixy"], values["iyy"], values["iyz"]],
+                         [values["ixz"], values["iyz"], values["izz"]]])
+
+    def _inertia_physical(self, tensor: np.ndarray, mass: float, where: str) -> None:
+        """Refuse an inertia no rigid body of this mass can have.
+
+        Args:
+            tensor: the inertia tensor [kg m^2].
+            mass: the body's mass [kg], >= 0.
+            where: the inertial, as problems name it.
+        """
+        if mass == 0:
             if tensor.any():
                 self.problem(f"{where}: zero mass with a non-zero inertia; give the mass, "
                              "or zero the inertia for a massless frame")
