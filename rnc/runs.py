@@ -290,8 +290,6 @@ def execute_batch(robot: Robot, specs: Sequence[RunSpec], *, threads: int = 2,
     """
     if not specs:
         raise ConfigError("a batch needs at least one run")
-    designs: dict[RunSpec, GainDesign] = {}
-    prepared = [prepare(robot, spec, designs) for spec in specs]
     first = specs[0]
     for spec in specs:
         if not get_controller(spec.controller).batchable:
@@ -302,6 +300,8 @@ def execute_batch(robot: Robot, specs: Sequence[RunSpec], *, threads: int = 2,
                                                                 "semi_implicit_euler"):
             raise ConfigError("a batch runs step references with one semi-implicit Euler "
                               "step per period")
+    designs: dict[RunSpec, GainDesign] = {}
+    prepared = [prepare(robot, spec, designs) for spec in specs]
     members = [BatchMember(tuple(p.q0), tuple(p.q_ref),
                            replace(p.design.neural, seed=p.weight_seed), noise=p.spec.noise,
                            noise_seed=p.plant_config.noise.seed,  # type: ignore[union-attr]

@@ -93,7 +93,8 @@ class NeuralKernel:
             ConfigError: bad gains, or a batch whose members differ in hidden size.
         """
         single = isinstance(configs, NeuralConfig)
-        batch = [configs] if isinstance(configs, NeuralConfig) else list(configs)
+        batch: list[NeuralConfig] = [configs] if isinstance(configs, NeuralConfig) else [
+            *configs]
         hidden = {c.hidden for c in batch}
         if len(hidden) != 1:
             raise ConfigError(f"every member needs the same hidden size, got {sorted(hidden)}")
