@@ -23,9 +23,9 @@ import pinocchio as pin
 from . import metrics
 from .controllers.neural import NeuralConfig, NeuralKernel
 from .disturbances import LoadChange, LoadSchedule, TorqueNoise
-from .exceptions import ConfigError
+from .exceptions import ConfigError, UnknownNameError
 from .robot import Robot
-from .simulation import divergence_reason
+from .simulation import ON_LIMIT, divergence_reason, limit_reason
 
 #: Noise draws generated per member at a time (the stream equals one draw per step).
 NOISE_BLOCK = 1024
@@ -44,6 +44,9 @@ class BatchMember:
         noise: torque noise amplitude A_WN [N m], scalar or per joint.
         noise_seed: seed of the noise.
         loads: link-mass changes.
+        move_time: a quintic move from q0 to q_ref over this time [s]; None: a step.
+        effort_limit: the actuators' torque limits, which saturate the command and which
+            the controller knows [N m] (inf: none); None: no saturation.
     """
 
     q0: tuple[float, ...]
@@ -52,6 +55,8 @@ class BatchMember:
     noise: float | tuple[float, ...] = 0.0
     noise_seed: int = 0
     loads: tuple[LoadChange, ...] = ()
+    move_time: float | None = None
+    effort_limit: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -74,6 +79,9 @@ class BatchResult:
         diverged: which members diverged.
         stop_time: when a member diverged, NaN otherwise [s].
         stop_reason: why, or None.
+        status: each member's status (:data:`rnc.metrics.STATUSES`).
+        max_error_last_second: largest |phi| over the joints and the last second [rad].
+        limits: each member's :func:`rnc.metrics.limit_report`.
         wall_time: seconds the batch took [s].
         setup_time: of which building controllers, pools and buffers [s].
         steps: control steps simulated.
@@ -92,6 +100,9 @@ class BatchResult:
     diverged: np.ndarray
     stop_time: np.ndarray
     stop_reason: list[str | None]
+    status: list[str]
+    max_error_last_second: np.ndarray
+    limits: list[dict[str, list[float | None]]]
     wall_time: float
     setup_time: float
     steps: int
@@ -103,7 +114,10 @@ class BatchResult:
             return float(value) if np.isfinite(value) else None
 
         return [{
-            "diverged": bool(self.diverged[b]), "stop_reason": self.stop_reason[b],
+            "status": self.status[b], "diverged": bool(self.diverged[b]),
+            "stop_reason": self.stop_reason[b],
+            "max_error_last_second_rad": float(self.max_error_last_second[b]),
+            "limits": self.limits[b],
             "final_error_rad": self.final_error[b].tolist(),
             "rms_error_rad": self.rms_error[b].tolist(),
             "rms_error_last_second_rad": self.rms_error_last_second[b].tolist(),
@@ -128,13 +142,16 @@ def run_batch(
     max_position: float = 100.0,
     max_velocity: float = 1e3,
     max_torque: float = 1e6,
+    on_limit: str = "report",
+    tolerance: float = metrics.TOLERANCE,
     progress: bool = False,
 ) -> BatchResult:
     """Simulate every member for ``duration`` [s] at period ``dt`` [s].
 
     Same loop as :func:`rnc.simulation.simulate` with a :class:`Plant` (semi-implicit
-    Euler, one physics step per period, noise held over the period) and the neural
-    controller; the batch equals N single runs to round-off.
+    Euler, one physics step per period, the command saturated at the effort limits, noise
+    held over the period) and the neural controller; the batch equals N single runs to
+    round-off.
 
     Args:
         robot: the arm (each member gets its payload variants from it).
@@ -147,6 +164,10 @@ def run_batch(
         max_position: divergence bound on |q| [rad].
         max_velocity: divergence bound on |v| [rad/s].
         max_torque: divergence bound on |U| [N m].
+        on_limit: ``report``, or ``stop`` a member at its first velocity or range
+            violation (``limit_stop``).
+        tolerance: a member converged when its error stayed below this over the last
+            second [rad].
         progress: show a progress bar.
     """
     if not members:
@@ -154,50 +175,99 @@ def run_batch(
     if not (np.isfinite(dt) and dt > 0):
         raise ConfigError(f"dt must be > 0 [s], got {dt}")
     start = time.perf_counter()
-    d = robot.nv
-    base = robot.copy()
-    if gravity is not None:
-        base.gravity = gravity
-    kernel = NeuralKernel.from_configs(d, [m.neural for m in members], strict=False)
-    payloads = _Payloads(base, members, threads)
-    noise = _NoiseBlocks(members, d)
-    steps = round(duration / dt) + 1
-    q = np.array([_vector(m.q0, d, "q0") for m in members])
-    q_ref = np.array([_vector(m.q_ref, d, "q_ref") for m in members])
-    v, zeros = np.zeros_like(q), np.zeros_like(q)
-    acceleration = np.zeros_like(q)  # C order: its .T is the (d, N) column-major block
-    guard = _Guard(len(members), robot.joint_names, max_position, max_velocity, max_torque)
-    online = _OnlineMetrics(q - q_ref, steps, dt, compute_e_u)
-    bar = _progress_bar(steps, len(members), progress)
+    loop = _Loop(robot, members, gravity, threads, duration, dt, compute_e_u)
+    guard = _Guard(len(members), robot.joint_names, on_limit, robot.joint_limits)
+    bar = _progress_bar(loop.steps, len(members), progress)
     setup_time = time.perf_counter() - start
-    u, measured = zeros, q
-    for k in range(steps):
+    q, v = loop.q0.copy(), np.zeros_like(loop.q0)
+    u, measured, applied = np.zeros_like(q), q, None
+    for k in range(loop.steps):
         t = k * dt
-        payloads.update(t, dt)
-        disturbance = noise.row(k, steps)
+        loop.payloads.update(t, dt)
+        disturbance = loop.noise.row(k, loop.steps)
+        q_ref, v_ref = loop.references(t)
         measured = q
-        u = kernel.step(t, q, v, q_ref, zeros)
+        u = loop.kernel.step(t, q, v, q_ref, v_ref, applied)
         guard.check(u, "torque U", max_torque, t)
-        u_applied = np.where(guard.active[:, None], u, 0.0)
-        payloads.aba(q, v, u_applied + disturbance, acceleration)
-        u_rob = (payloads.rnea(q, v, acceleration) - disturbance) if compute_e_u else None
-        online.add(k, q - q_ref, u_applied, guard.active, u_rob)
+        applied = np.where(guard.active[:, None], np.clip(u, -loop.effort, loop.effort), 0.0)
+        acceleration = loop.accelerate(q, v, applied, disturbance)
+        u_rob = (loop.payloads.rnea(q, v, acceleration) - disturbance) if compute_e_u else None
+        loop.online.add(k, q, v, q - q_ref, u, applied, guard.active, u_rob)
         v_next = v + dt * acceleration
         q_next = q + dt * v_next
         guard.check(q_next, "position q", max_position, t + dt)
         guard.check(v_next, "velocity v", max_velocity, t + dt)
-        # Diverged members keep their last finite state: nothing of theirs spreads.
+        guard.check_limits(q_next, v_next, t + dt)
+        # Stopped members keep their last finite state: nothing of theirs spreads.
         q = np.where(guard.active[:, None], q_next, q)
         v = np.where(guard.active[:, None], v_next, v)
         if bar is not None and k % 256 == 0:
             bar.update(k - bar.n)
     if bar is not None:
         bar.close()
+    final_error = np.abs(measured - loop.references.goal)
     return BatchResult(
-        final_q=measured, final_error=np.abs(measured - q_ref), final_u=u,
-        final_u_nc=kernel.u_nc.copy(), diverged=~guard.active, stop_time=guard.stop_time,
-        stop_reason=guard.stop_reason, wall_time=time.perf_counter() - start,
-        setup_time=setup_time, steps=steps, **online.results(guard.active))
+        final_q=measured, final_error=final_error, final_u=u, final_u_nc=loop.kernel.u_nc.copy(),
+        diverged=guard.diverged, stop_time=guard.stop_time, stop_reason=guard.stop_reason,
+        wall_time=time.perf_counter() - start, setup_time=setup_time, steps=loop.steps,
+        **loop.online.results(guard, tolerance))
+
+
+class _Loop:
+    """The batch's fixed parts: poses, references, actuators, noise, payloads, the law."""
+
+    def __init__(self, robot: Robot, members: Sequence[BatchMember],
+                 gravity: Sequence[float] | None, threads: int, duration: float, dt: float,
+                 compute_e_u: bool) -> None:
+        d = robot.nv
+        base = robot.copy()
+        if gravity is not None:
+            base.gravity = gravity
+        self.steps = round(duration / dt) + 1
+        self.q0 = np.array([_vector(m.q0, d, "q0") for m in members])
+        self.references = _References(self.q0, np.array([_vector(m.q_ref, d, "q_ref")
+                                                          for m in members]),
+                                      [m.move_time for m in members])
+        self.effort = np.array([np.full(d, np.inf) if m.effort_limit is None
+                                else _vector(m.effort_limit, d, "effort_limit", inf=True)
+                                for m in members])
+        self.kernel = NeuralKernel.from_configs(d, [m.neural for m in members], strict=False,
+                                                effort_limit=self.effort)
+        self.payloads = _Payloads(base, members, threads)
+        self.noise = _NoiseBlocks(members, d)
+        self.online = _OnlineMetrics(self.q0, self.references.goal, self.effort,
+                                     robot.joint_limits, self.steps, dt, compute_e_u)
+        self._acceleration = np.zeros_like(self.q0)  # C order: .T is the (d, N) block
+
+    def accelerate(self, q: np.ndarray, v: np.ndarray, applied: np.ndarray,
+                   disturbance: np.ndarray) -> np.ndarray:
+        """ABA of every member with the applied torque plus the noise [rad/s^2]."""
+        self.payloads.aba(q, v, applied + disturbance, self._acceleration)
+        return self._acceleration
+
+
+class _References:
+    """Each member's reference: a step to its goal, or a quintic of its own move time."""
+
+    def __init__(self, start: np.ndarray, goal: np.ndarray,
+                 move_times: Sequence[float | None]) -> None:
+        self.start, self.goal = start, goal
+        self.delta = goal - start
+        self.move_time = np.array([np.inf if m is None else m for m in move_times])[:, None]
+        self.steps_only = bool(np.all(np.isinf(self.move_time)))
+        self._still = (goal, np.zeros_like(goal))
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """q_ref [rad] and v_ref [rad/s] of every member at t [s]."""
+        if self.steps_only or t >= self.move_time.max():
+            return self._still
+        step = np.isinf(self.move_time)
+        u = np.clip(t / np.where(step, 1.0, self.move_time), 0.0, 1.0)
+        s = np.where(step, 1.0, u**3 * (10 - 15 * u + 6 * u * u))
+        moving = ~step & (t > 0.0) & (t < self.move_time)
+        ds = np.where(moving, 30 * u**2 * (1 - u) ** 2 / np.where(step, 1.0, self.move_time),
+                      0.0)
+        return self.start + s * self.delta, ds * self.delta
 
 
 class _Payloads:
@@ -280,9 +350,13 @@ class _NoiseBlocks:
 class _Guard:
     """Which members are still running, and when and why the others stopped."""
 
-    def __init__(self, size: int, names: list[str], *bounds: float) -> None:
-        self.names = names
+    def __init__(self, size: int, names: list[str], on_limit: str, limits: Any) -> None:
+        if on_limit not in ON_LIMIT:
+            raise UnknownNameError("on-limit policy", on_limit, ON_LIMIT)
+        self.names, self.on_limit, self.limits = names, on_limit, limits
         self.active = np.ones(size, dtype=bool)
+        self.diverged = np.zeros(size, dtype=bool)
+        self.limit_stop = np.zeros(size, dtype=bool)
         self.stop_time = np.full(size, np.nan)
         self.stop_reason: list[str | None] = [None] * size
 
@@ -290,55 +364,100 @@ class _Guard:
         """Stop the active members whose ``values`` are non-finite or past ``bound``."""
         ok = np.isfinite(values).all(axis=1) & (np.abs(values) <= bound).all(axis=1)
         for b in np.flatnonzero(self.active & ~ok):
-            self.stop_reason[b] = divergence_reason(values[b], bound, what, self.names, t)
-            self.stop_time[b] = t
-            self.active[b] = False
+            self._stop(int(b), t, divergence_reason(values[b], bound, what, self.names, t))
+            self.diverged[b] = True
+
+    def check_limits(self, q: np.ndarray, v: np.ndarray, t: float) -> None:
+        """With ``on_limit="stop"``, stop the members past a velocity or range limit."""
+        if self.on_limit != "stop":
+            return
+        lim = self.limits
+        ok = ((np.abs(v) <= lim.velocity) & (q >= lim.lower) & (q <= lim.upper)).all(axis=1)
+        for b in np.flatnonzero(self.active & ~ok):
+            self._stop(int(b), t, limit_reason(q[b], v[b], lim, self.names, t))
+            self.limit_stop[b] = True
+
+    def _stop(self, b: int, t: float, reason: str | None) -> None:
+        self.stop_reason[b] = reason
+        self.stop_time[b] = t
+        self.active[b] = False
 
 
 class _OnlineMetrics:
     """The metrics of :class:`BatchResult`, accumulated step by step over active members."""
 
-    def __init__(self, initial_error: np.ndarray, steps: int, dt: float,
-                 compute_e_u: bool) -> None:
-        size = len(initial_error)
-        self.dt, self.steps = dt, steps
+    def __init__(self, q0: np.ndarray, goal: np.ndarray, effort: np.ndarray, limits: Any,
+                 steps: int, dt: float, compute_e_u: bool) -> None:
+        size = len(q0)
+        self.dt, self.steps, self.limits, self.effort = dt, steps, limits, effort
         self.last_second = steps - min(steps, round(1.0 / dt))
-        self.band = metrics.settling_band(initial_error)
+        self.band = metrics.settling_band(goal - q0)
         self.last_outside = np.zeros(size, dtype=int)
-        self.sums = {name: np.zeros_like(initial_error)
-                     for name in ("err2", "err2_last", "u_last")}
-        self.effort = np.zeros(size)
+        self.sums = {name: np.zeros_like(q0) for name in ("err2", "err2_last", "u_last")}
+        self.peaks = {name: np.zeros_like(q0) for name in ("u", "v", "excursion")}
+        self.saturated = np.zeros_like(q0)
+        self.max_error_last = np.zeros(size)
+        self.effort_sum = np.zeros(size)
         self.e_u = np.zeros(size) if compute_e_u else np.full(size, np.nan)
         self.counted = np.zeros(size)
         self.counted_last = np.zeros(size)
 
-    def add(self, k: int, error: np.ndarray, u: np.ndarray, active: np.ndarray,
-            u_rob: np.ndarray | None) -> None:
-        """Step k's error phi [rad] and applied torque U [N m] (and U_Rob for E_U)."""
+    def add(self, k: int, q: np.ndarray, v: np.ndarray, error: np.ndarray, u: np.ndarray,
+            applied: np.ndarray, active: np.ndarray, u_rob: np.ndarray | None) -> None:
+        """Add step k: state [rad, rad/s], error [rad], commanded and applied torque [N m].
+
+        ``u_rob`` is U_Rob of eq. 20 when E_U is asked for.
+        """
         live = active.astype(float)
         squared = live[:, None] * error * error
         self.sums["err2"] += squared
         self.counted += live
-        self.effort += live * np.sum(u * u, axis=1)
+        self.effort_sum += live * np.sum(u * u, axis=1)
+        on = active[:, None]
+        self.peaks["u"] = np.where(on, np.maximum(self.peaks["u"], np.abs(u)), self.peaks["u"])
+        self.peaks["v"] = np.where(on, np.maximum(self.peaks["v"], np.abs(v)), self.peaks["v"])
+        past = np.maximum(np.maximum(q - self.limits.upper, self.limits.lower - q), 0.0)
+        self.peaks["excursion"] = np.where(on, np.maximum(self.peaks["excursion"], past),
+                                           self.peaks["excursion"])
+        self.saturated += on * (np.abs(u) > self.effort)
         if k >= self.last_second:
             self.sums["err2_last"] += squared
-            self.sums["u_last"] += live[:, None] * u
+            self.sums["u_last"] += live[:, None] * applied
             self.counted_last += live
+            self.max_error_last = np.where(active, np.maximum(
+                self.max_error_last, np.abs(error).max(axis=1)), self.max_error_last)
         outside = np.any(np.abs(error) > self.band, axis=1)
         self.last_outside = np.where(outside & active, k + 1, self.last_outside)
         if u_rob is not None:
-            self.e_u += live * np.sum((u - u_rob) ** 2, axis=1)
+            self.e_u += live * np.sum((applied - u_rob) ** 2, axis=1)
 
-    def results(self, active: np.ndarray) -> dict[str, np.ndarray]:
+    def results(self, guard: _Guard, tolerance: float) -> dict[str, Any]:
         """The metric fields of :class:`BatchResult`."""
         counted = np.maximum(self.counted, 1)[:, None]
         counted_last = np.maximum(self.counted_last, 1)[:, None]
-        settled = np.where(active & (self.last_outside < self.steps),
+        settled = np.where(guard.active & (self.last_outside < self.steps),
                            self.last_outside * self.dt, np.nan)
+        status = [metrics.verdict(interrupted=False, diverged=bool(guard.diverged[b]),
+                                  limit_stop=bool(guard.limit_stop[b]),
+                                  max_error_last_second=float(self.max_error_last[b]),
+                                  tolerance=tolerance) for b in range(len(settled))]
         return {"rms_error": np.sqrt(self.sums["err2"] / counted),
                 "rms_error_last_second": np.sqrt(self.sums["err2_last"] / counted_last),
-                "settling_time": settled, "effort_rms": np.sqrt(self.effort / counted[:, 0]),
-                "mean_u_last_second": self.sums["u_last"] / counted_last, "e_u": self.e_u}
+                "settling_time": settled,
+                "effort_rms": np.sqrt(self.effort_sum / counted[:, 0]),
+                "mean_u_last_second": self.sums["u_last"] / counted_last, "e_u": self.e_u,
+                "status": status, "max_error_last_second": self.max_error_last,
+                "limits": [self._limits(b, counted[b, 0]) for b in range(len(settled))]}
+
+    def _limits(self, b: int, counted: float) -> dict[str, list[float | None]]:
+        def ratio(peak: np.ndarray, limit: np.ndarray) -> list[float | None]:
+            return [float(p / lim) if np.isfinite(lim) else None
+                    for p, lim in zip(peak, limit, strict=True)]
+
+        return {"peak_effort_ratio": ratio(self.peaks["u"][b], self.effort[b]),
+                "saturated_share": (self.saturated[b] / counted).tolist(),
+                "peak_velocity_ratio": ratio(self.peaks["v"][b], self.limits.velocity),
+                "range_excursion_rad": self.peaks["excursion"][b].tolist()}
 
 
 def _progress_bar(steps: int, size: int, progress: bool) -> Any:
@@ -349,8 +468,8 @@ def _progress_bar(steps: int, size: int, progress: bool) -> Any:
     return tqdm(total=steps, desc=f"batch of {size}", unit="step", leave=False)
 
 
-def _vector(value: Sequence[float], d: int, name: str) -> np.ndarray:
+def _vector(value: Sequence[float], d: int, name: str, inf: bool = False) -> np.ndarray:
     array = np.asarray(value, dtype=float)
-    if array.shape != (d,) or not np.all(np.isfinite(array)):
+    if array.shape != (d,) or not np.all(np.isfinite(array) | (inf & (array == np.inf))):
         raise ConfigError(f"{name} must be {d} finite numbers, got {value!r}")
     return array

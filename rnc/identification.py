@@ -20,6 +20,8 @@ class InertiaEstimate:
         pulses: torque pulse per joint [N m].
         steps: control periods the identification took.
         drift: largest joint motion during the identification [rad].
+        gravity: the torque that holds the arm at the pose, G(q) = -M a_0 from the
+            accelerations a_0 measured at rest with no torque [N m].
         source: ``"identified"`` (model-free) or ``"model"`` (Pinocchio's mass matrix).
     """
 
@@ -28,6 +30,7 @@ class InertiaEstimate:
     pulses: np.ndarray
     steps: int
     drift: float
+    gravity: np.ndarray
     source: str = "identified"
 
 
@@ -46,10 +49,11 @@ def identify_inertia(
     neighbours (which cancels gravity, Coriolis and their slow drift), divided by tau_j.
     The arm is otherwise free, so it sags a little (``drift``); each repeat starts again
     from the initial pose at rest (in simulation, :meth:`Plant.reset_state`; on a robot,
-    after bringing it back), and repeats average out torque noise. The measured M^-1 is
-    symmetrised and its eigenvalues floored at ``floor`` times the largest, so that noise
-    cannot make the estimate indefinite. Uses only ``plant.step`` and the measured ``q``,
-    ``v``: no model.
+    after bringing it back), and repeats average out torque noise. The first period of each
+    repeat, at rest with no torque, measures a_0 = -M^-1 G(q): the gravity estimate.
+    The measured M^-1 is symmetrised and its eigenvalues floored at ``floor`` times the
+    largest, so that noise cannot make the estimate indefinite. Uses only ``plant.step``
+    and the measured ``q``, ``v``: no model.
 
     Args:
         plant: the arm, at the pose of interest and at rest.
@@ -68,6 +72,7 @@ def identify_inertia(
     pulses = np.maximum(np.where(np.isfinite(limits), pulse_fraction * limits, 0.0), min_pulse)
     q_start = plant.q.copy()
     inverse = np.zeros((d, d))
+    at_rest = np.zeros(d)
     steps, drift = 0, 0.0
     v_start = plant.v.copy()
     for _ in range(repeats):
@@ -81,6 +86,8 @@ def identify_inertia(
                 plant.step(tau)
                 accelerations.append((plant.v - v_before) / dt)
                 steps += 1
+            if j == 0:  # the period that starts from the pose at rest, with no torque
+                at_rest += accelerations[0] / repeats
             response = accelerations[1] - 0.5 * (accelerations[0] + accelerations[2])
             inverse[:, j] += response / pulses[j] / repeats
             drift = max(drift, float(np.abs(plant.q - q_start).max()))
@@ -88,4 +95,5 @@ def identify_inertia(
     values = np.maximum(values, floor * values.max())
     inverse = (vectors * values) @ vectors.T
     inertia = (vectors / values) @ vectors.T
-    return InertiaEstimate(0.5 * (inertia + inertia.T), inverse, pulses, steps, drift)
+    inertia = 0.5 * (inertia + inertia.T)
+    return InertiaEstimate(inertia, inverse, pulses, steps, drift, -inertia @ at_rest)

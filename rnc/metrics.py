@@ -31,16 +31,50 @@ def rms(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean(selected * selected, axis=0))
 
 
-def settling_time(t: np.ndarray, error: np.ndarray, band: float = 0.02) -> float | None:
-    """Time after which every joint's error stays within ``band`` of its initial error [s].
+#: Share of each joint's move its error must stay within to count as settled.
+SETTLING_BAND = 0.02
+#: Smallest settling band [rad], for joints that do not move (or barely).
+SETTLING_FLOOR = 1e-3
+#: Default tolerance of the verdict: the error over the last second stays below it [rad].
+TOLERANCE = 1e-2
 
-    A joint that starts on target (initial error below 1e-9) is given the band of the
-    largest initial error. Returns None when some joint is still outside at the end.
+#: Every status a run can end in (summaries, tables, sweeps).
+STATUSES = ("converged", "not_converged", "diverged", "limit_stop", "interrupted")
+
+
+def settling_band(move: np.ndarray, band: float = SETTLING_BAND,
+                  floor: float = SETTLING_FLOOR) -> np.ndarray:
+    """Per joint, the error it must stay within to count as settled [rad].
+
+    ``band`` times the joint's move |q_ref(t_f) - q0|, and at least ``floor``.
+
+    Args:
+        move: |q_ref(t_f) - q0| per joint, (..., d) [rad].
+        band: the share of the move.
+        floor: the smallest band [rad].
+    """
+    return np.maximum(band * np.abs(np.asarray(move)), floor)
+
+
+def settling_time(t: np.ndarray, error: np.ndarray, move: np.ndarray,
+                  band: float = SETTLING_BAND, floor: float = SETTLING_FLOOR) -> float | None:
+    """Time, from the start, after which every joint stays inside its settling band [s].
+
+    Args:
+        t: times [s].
+        error: phi = q - q_ref per step [rad].
+        move: |q_ref(t_f) - q0| per joint [rad] (:func:`settling_band`).
+        band: the share of the move.
+        floor: the smallest band [rad].
+
+    Returns:
+        The first time from which no joint leaves its band again, t[0] if none ever does,
+        None when some joint is still outside at the end.
     """
     error = np.abs(np.asarray(error))
     if len(t) == 0:
         return None
-    outside = np.any(error > settling_band(error[0], band), axis=1)
+    outside = np.any(error > settling_band(move, band, floor), axis=1)
     if outside[-1]:
         return None
     if not outside.any():
@@ -49,19 +83,56 @@ def settling_time(t: np.ndarray, error: np.ndarray, band: float = 0.02) -> float
     return float(t[last_outside + 1])
 
 
-def settling_band(initial_error: np.ndarray, band: float = 0.02) -> np.ndarray:
-    """Per joint, the error it must stay within to count as settled [rad].
+def verdict(*, interrupted: bool, diverged: bool, limit_stop: bool,
+            max_error_last_second: float, tolerance: float = TOLERANCE) -> str:
+    """The status of a run (one of :data:`STATUSES`).
 
-    ``band`` times the joint's initial error; a joint that starts on target (below 1e-9)
-    gets ``band`` times the largest initial error of its run.
+    ``converged`` only when the run ended normally and its error stayed below
+    ``tolerance`` [rad] on every joint over the last second.
+    """
+    if interrupted:
+        return "interrupted"
+    if diverged:
+        return "diverged"
+    if limit_stop:
+        return "limit_stop"
+    return "converged" if max_error_last_second < tolerance else "not_converged"
+
+
+def limit_report(u: np.ndarray, v: np.ndarray, q: np.ndarray, effort: np.ndarray,
+                 velocity: np.ndarray, lower: np.ndarray, upper: np.ndarray
+                 ) -> dict[str, list[float | None]]:
+    """Per joint, how close a run came to its actuator and joint limits.
 
     Args:
-        initial_error: |phi| at the start, (..., d) [rad].
-        band: the share of the initial error.
+        u: commanded torques per step [N m].
+        v: velocities per step [rad/s].
+        q: positions per step [rad].
+        effort: effort limits [N m] (inf: none).
+        velocity: velocity limits [rad/s] (inf: none).
+        lower: lower position limits [rad] (-inf: none).
+        upper: upper position limits [rad] (inf: none).
+
+    Returns:
+        ``peak_effort_ratio`` (max |U| / effort, None without a limit),
+        ``saturated_share`` (share of steps with |U| above the limit),
+        ``peak_velocity_ratio`` (max |v| / velocity limit, None without one) and
+        ``range_excursion_rad`` (how far q went past its range, 0 if never).
     """
-    initial = np.abs(np.asarray(initial_error))
-    scale = np.where(initial > 1e-9, initial, initial.max(axis=-1, keepdims=True))
-    return band * np.maximum(scale, 1e-12)
+    def ratio(peak: np.ndarray, limit: np.ndarray) -> list[float | None]:
+        return [float(p / lim) if np.isfinite(lim) and lim > 0 else None
+                for p, lim in zip(peak, limit, strict=True)]
+
+    u, v, q = np.abs(np.asarray(u)), np.abs(np.asarray(v)), np.asarray(q)
+    if len(q) == 0:
+        nothing: list[float | None] = [None] * len(effort)
+        return {"peak_effort_ratio": nothing, "saturated_share": nothing,
+                "peak_velocity_ratio": nothing, "range_excursion_rad": nothing}
+    excursion = np.maximum(np.maximum(q - upper, lower - q).max(axis=0), 0.0)
+    return {"peak_effort_ratio": ratio(u.max(axis=0), effort),
+            "saturated_share": np.mean(u > effort, axis=0).tolist(),
+            "peak_velocity_ratio": ratio(v.max(axis=0), velocity),
+            "range_excursion_rad": excursion.tolist()}
 
 
 def scalar_metrics(summary: dict[str, Any]) -> dict[str, Any]:
@@ -71,7 +142,8 @@ def scalar_metrics(summary: dict[str, Any]) -> dict[str, Any]:
         summary: a run's summary (:meth:`rnc.rollout.Rollout.summary` or a batch member's).
     """
     return {
-        "diverged": summary["diverged"], "stop_reason": summary["stop_reason"],
+        "status": summary["status"], "diverged": summary["diverged"],
+        "stop_reason": summary["stop_reason"],
         "max_final_error_rad": max(summary.get("final_error_rad") or [np.inf]),
         "rms_error_rad": float(np.linalg.norm(summary.get("rms_error_rad") or [])),
         "rms_error_last_second_rad": float(np.linalg.norm(
@@ -79,7 +151,18 @@ def scalar_metrics(summary: dict[str, Any]) -> dict[str, Any]:
         "settling_time_s": summary.get("settling_time_s"),
         "effort_rms_N_m": summary.get("effort_rms_N_m"),
         "E_U": summary.get("E_U"),
+        "max_error_last_second_rad": summary.get("max_error_last_second_rad"),
+        "peak_effort_ratio": _largest(summary.get("limits", {}).get("peak_effort_ratio")),
+        "saturated_share": _largest(summary.get("limits", {}).get("saturated_share")),
+        "peak_velocity_ratio": _largest(summary.get("limits", {}).get("peak_velocity_ratio")),
+        "range_excursion_rad": _largest(summary.get("limits", {}).get("range_excursion_rad")),
     }
+
+
+def _largest(values: list[float | None] | None) -> float | None:
+    """The largest of per-joint values (None entries: no limit), None if there is none."""
+    known = [v for v in values or [] if v is not None]
+    return max(known) if known else None
 
 
 def increases(values: np.ndarray) -> int:

@@ -52,7 +52,7 @@ class PaperReport:
 
         lines = []
         for name, s in self.summaries.items():
-            status = "DIVERGED: " + s["stop_reason"] if s["diverged"] else "converged"
+            status = s["status"] + (f": {s['stop_reason']}" if s["stop_reason"] else "")
             settling = s["settling_time_s"]
             lines += [
                 f"{name} ({status}, {s['wall_time_s']:.1f} s)",

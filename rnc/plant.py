@@ -29,6 +29,10 @@ class PlantConfig:
         gravity: gravity in the base frame [m/s^2]; None keeps the robot's.
         noise: actuator torque noise, or None.
         load_changes: link-mass changes applied at their times.
+        effort_limit_scale: the actuators saturate the commanded torque at the URDF's effort
+            limit times this (1: the URDF's); None: no saturation. Joints whose URDF states
+            no positive limit never saturate. The noise acts after the actuator (a
+            disturbance torque on the joint).
     """
 
     dt: float = 1e-3
@@ -37,8 +41,12 @@ class PlantConfig:
     gravity: tuple[float, float, float] | None = None
     noise: TorqueNoise | None = None
     load_changes: tuple[LoadChange, ...] = field(default_factory=tuple)
+    effort_limit_scale: float | None = 1.0
 
     def __post_init__(self) -> None:
+        scale = self.effort_limit_scale
+        if scale is not None and not (np.isfinite(scale) and scale > 0.0):
+            raise ConfigError(f"effort_limit_scale must be > 0 or None, got {scale}")
         if not (np.isfinite(self.dt) and self.dt > 0.0):
             raise ConfigError(f"dt must be > 0 [s], got {self.dt}")
         if int(self.substeps) != self.substeps or self.substeps < 1:
@@ -48,6 +56,17 @@ class PlantConfig:
                 f"unknown integrator {self.integrator!r}; valid integrators: "
                 + ", ".join(INTEGRATORS)
             )
+
+
+def effort_limits(robot: Robot, scale: float | None = 1.0) -> np.ndarray:
+    """The actuators' torque limits: the URDF's times ``scale`` [N m].
+
+    Infinite where the URDF states no positive, finite limit, and everywhere for ``scale``
+    None (no saturation).
+    """
+    if scale is None:
+        return np.full(robot.nv, np.inf)
+    return scale * robot.joint_limits.effort
 
 
 class Plant:
@@ -62,6 +81,9 @@ class Plant:
         q: joint positions [rad].
         v: joint velocities [rad/s].
         steps: control periods simulated so far.
+        effort_limit: the actuators' torque limits [N m] (inf: none).
+        last_applied: torque the actuators applied in the last period (the command,
+            saturated) [N m].
         last_disturbance: noise torque added to the actuators in the last period [N m].
         last_acceleration: joint accelerations at the start of the last period [rad/s^2].
     """
@@ -89,6 +111,8 @@ class Plant:
         #: (step index, link, mass) of every load change applied so far
         self.applied_changes: list[tuple[int, str, float]] = []
         self._noise_rng = self.config.noise.generator() if self.config.noise else None
+        self.effort_limit = effort_limits(self.robot, self.config.effort_limit_scale)
+        self.last_applied = np.zeros(self.model.nv)
         self.last_disturbance = np.zeros(self.model.nv)
         self.last_acceleration = np.zeros(self.model.nv)
 
@@ -104,7 +128,11 @@ class Plant:
         return self.steps * self.config.dt
 
     def step(self, tau: np.ndarray) -> None:
-        """Advance one control period with the torque ``tau`` [N m] held constant."""
+        """Advance one control period with the commanded torque ``tau`` [N m] held constant.
+
+        The actuators apply ``tau`` saturated at :attr:`effort_limit`
+        (:attr:`last_applied`); the noise adds to it.
+        """
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.model.nv,):
             raise ConfigError(f"tau must have shape ({self.model.nv},), got {tau.shape}")
@@ -115,6 +143,7 @@ class Plant:
         for change in self._schedule.due(self.t, self.config.dt):
             self.robot.set_link_mass(change.link, change.mass)
             self.applied_changes.append((self.steps, change.link, change.mass))
+        tau = self.last_applied = np.clip(tau, -self.effort_limit, self.effort_limit)
         if self.config.noise is not None and self._noise_rng is not None:
             self.last_disturbance = self.config.noise.sample(self._noise_rng, self.model.nv)
             tau = tau + self.last_disturbance

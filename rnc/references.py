@@ -121,3 +121,57 @@ class SineReference(Reference):
         angle = w * t + self.phase
         return (np.asarray(self.center) + amplitude * np.sin(angle),
                 amplitude * w * np.cos(angle), -amplitude * w * w * np.sin(angle))
+
+
+#: Largest s'(u) of the quintic s(u) = 10 u^3 - 15 u^4 + 6 u^5 (at u = 1/2).
+QUINTIC_PEAK_SPEED = 1.875
+#: Largest |s''(u)| of the same quintic, 10 / sqrt(3) (at u = 1/2 -+ sqrt(3)/6).
+QUINTIC_PEAK_ACCELERATION = 10.0 / np.sqrt(3.0)
+
+
+@dataclass(frozen=True)
+class MoveOptions:
+    """How fast a default move may be, as shares of the arm's limits.
+
+    Attributes:
+        velocity_share: the move's peak speed stays within this share of each joint's
+            velocity limit (0.5: half, leaving room for the feedback's corrections).
+        torque_share: the move's peak inertial torque M a stays within this share of each
+            effort limit (0.3: the rest is left for gravity and feedback).
+        min_time: shortest move [s].
+        resolution: the move time is rounded up to a multiple of this [s].
+    """
+
+    velocity_share: float = 0.5
+    torque_share: float = 0.3
+    min_time: float = 0.5
+    resolution: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("velocity_share", "torque_share"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise ConfigError(f"{name} must be in (0, 1], got {getattr(self, name)}")
+
+
+def quintic_move_time(move: np.ndarray, inertia: np.ndarray, effort: np.ndarray,
+                      velocity: np.ndarray, options: MoveOptions | None = None) -> float:
+    """The shortest quintic move of ``move`` [rad] that fits the shares of the limits [s].
+
+    Peak speed 1.875 |move| / T within ``velocity_share`` of each velocity limit, peak
+    inertial torque 5.77 |M move| / T^2 within ``torque_share`` of each effort limit.
+
+    Args:
+        move: q_ref - q0 per joint [rad].
+        inertia: an estimate of M (identified, model-free) [kg m^2].
+        effort: effort limits [N m] (inf: none).
+        velocity: velocity limits [rad/s] (inf: none).
+        options: the shares.
+    """
+    options = options or MoveOptions()
+    move = np.asarray(move, dtype=float)
+    by_speed = QUINTIC_PEAK_SPEED * np.abs(move) / (options.velocity_share * velocity)
+    by_torque = np.sqrt(QUINTIC_PEAK_ACCELERATION * np.abs(inertia @ move)
+                        / (options.torque_share * effort))
+    time = max(options.min_time, float(by_speed.max()), float(by_torque.max()))
+    # Rounded to the nanosecond, so that 6 x 0.1 s prints as 0.6 s.
+    return round(float(np.ceil(time / options.resolution - 1e-9) * options.resolution), 9)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,43 @@ from .urdf_validation import UrdfLimits, check_urdf
 
 #: Standard gravity used by Pinocchio and most URDF tools [m/s^2].
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """The limits a real arm's joints and actuators have, unknown ones as infinite.
+
+    A URDF limit of 0 (or a negative or non-finite one) means "not stated": effort and
+    velocity then read inf, and a range with lower >= upper reads (-inf, inf).
+
+    Attributes:
+        effort: actuator torque limits [N m or N].
+        velocity: joint speed limits [rad/s or m/s].
+        lower: lower position limits [rad or m].
+        upper: upper position limits [rad or m].
+    """
+
+    effort: np.ndarray
+    velocity: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("effort", "velocity", "lower", "upper"):
+            getattr(self, name).flags.writeable = False
+
+    @classmethod
+    def of_model(cls, model: pin.Model) -> JointLimits:
+        """The limits a Pinocchio model read from its URDF."""
+        def known(values: np.ndarray) -> np.ndarray:
+            values = np.array(values, dtype=float)
+            return np.where(np.isfinite(values) & (values > 0.0), values, np.inf)
+
+        lower = np.array(model.lowerPositionLimit, dtype=float)
+        upper = np.array(model.upperPositionLimit, dtype=float)
+        ranged = np.isfinite(lower) & np.isfinite(upper) & (upper > lower)
+        return cls(known(model.effortLimit), known(model.velocityLimit),
+                   np.where(ranged, lower, -np.inf), np.where(ranged, upper, np.inf))
 
 
 class Robot:
@@ -202,6 +240,11 @@ class Robot:
         return self.model.effortLimit.copy()
 
     @property
+    def joint_limits(self) -> JointLimits:
+        """Effort, velocity and position limits, unknown ones infinite."""
+        return JointLimits.of_model(self.model)
+
+    @property
     def gravity(self) -> np.ndarray:
         """Gravity in the base frame [m/s^2]."""
         return self.model.gravity.linear.copy()
@@ -217,6 +260,11 @@ class Robot:
         """The joint-space inertia M(q) of the model in force now, symmetric [kg m^2]."""
         matrix = pin.crba(self.model, self.model.createData(), np.asarray(q, dtype=float))
         return np.triu(matrix) + np.triu(matrix, 1).T
+
+    def gravity_torque(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+        """G(q) of the model in force now [N m]."""
+        return pin.computeGeneralizedGravity(self.model, self.model.createData(),
+                                             np.asarray(q, dtype=float)).copy()
 
     def neutral(self) -> np.ndarray:
         """The neutral configuration (zero for revolute and prismatic joints)."""

@@ -14,8 +14,9 @@ from . import metrics
 from ._io import write_npz
 from .exceptions import RunFileError
 
-_ARRAYS = ("t", "q", "v", "a", "u", "u_nc", "disturbance", "lyapunov", "q_ref", "v_ref",
-           "a_ref", "u_rob", "tau_ref")
+_ARRAYS = ("t", "q", "v", "a", "u", "u_applied", "u_nc", "disturbance", "lyapunov", "q_ref",
+           "v_ref", "a_ref", "u_rob", "tau_ref")
+_LIMITS = ("effort_limit", "velocity_limit", "lower_limit", "upper_limit")
 
 
 @dataclass(frozen=True)
@@ -27,15 +28,18 @@ class Rollout:
         q: measured joint positions [rad].
         v: measured joint velocities [rad/s].
         a: joint accelerations the plant computed at each step's start [rad/s^2].
-        u: torques the controller applied, U [N m].
+        u: torques the controller commanded, U [N m].
+        u_applied: torques the actuators applied, U saturated at the effort limits [N m].
         u_nc: the controller's model-compensating part, U_NC for the neural one [N m].
-        disturbance: noise torque the plant added to U [N m] (Delta = -disturbance in eq. 2).
+        disturbance: noise torque the plant added to the applied torque [N m]
+            (Delta = -disturbance in eq. 2).
         lyapunov: the controller's Lyapunov value V (eq. 9), NaN where it has none.
         q_ref: reference positions [rad].
         v_ref: reference velocities [rad/s].
         a_ref: reference accelerations [rad/s^2].
         u_rob: U_Rob of eq. 20: RNEA(q, v, a) - disturbance on the simulated state, i.e.
-            the actuator torque that eq. 2 needs for the simulated motion [N m].
+            the actuator torque that eq. 2 needs for the simulated motion (the applied
+            torque, to round-off) [N m].
         tau_ref: the model's torque along the reference, RNEA(q_ref, v_ref, a_ref), with the
             payload in force at each step [N m].
         joint_names: names of the joints, in column order.
@@ -44,6 +48,12 @@ class Rollout:
         interrupted: the run was interrupted (Ctrl-C, SIGTERM) and stopped early.
         stop_reason: why it stopped early, or None.
         robot: how to load the robot again (:meth:`Robot.description`), for replays.
+        effort_limit: the actuators' torque limits [N m] (inf: none).
+        velocity_limit: joint speed limits [rad/s] (inf: none).
+        lower_limit: lower joint limits [rad] (-inf: none).
+        upper_limit: upper joint limits [rad] (inf: none).
+        limit_stop: the run stopped at a velocity or range limit (a protective stop).
+        tolerance: the verdict's tolerance on the error over the last second [rad].
     """
 
     t: np.ndarray
@@ -51,6 +61,7 @@ class Rollout:
     v: np.ndarray
     a: np.ndarray
     u: np.ndarray
+    u_applied: np.ndarray
     u_nc: np.ndarray
     disturbance: np.ndarray
     lyapunov: np.ndarray
@@ -65,6 +76,20 @@ class Rollout:
     interrupted: bool = False
     stop_reason: str | None = None
     robot: dict[str, Any] = field(default_factory=dict)
+    effort_limit: np.ndarray = field(default_factory=lambda: np.empty(0))
+    velocity_limit: np.ndarray = field(default_factory=lambda: np.empty(0))
+    lower_limit: np.ndarray = field(default_factory=lambda: np.empty(0))
+    upper_limit: np.ndarray = field(default_factory=lambda: np.empty(0))
+    limit_stop: bool = False
+    tolerance: float = metrics.TOLERANCE
+
+    def __post_init__(self) -> None:
+        d = len(self.joint_names)
+        for name, default in (("effort_limit", np.inf), ("velocity_limit", np.inf),
+                              ("lower_limit", -np.inf), ("upper_limit", np.inf)):
+            # Runs saved before limits were recorded had none.
+            if len(getattr(self, name)) == 0:
+                object.__setattr__(self, name, np.full(d, default))
 
     @property
     def duration(self) -> float:
@@ -73,9 +98,28 @@ class Rollout:
 
     @property
     def status(self) -> str:
-        """``completed``, ``diverged`` or ``interrupted``."""
-        return "diverged" if self.diverged else "interrupted" if self.interrupted else \
-            "completed"
+        """One of :data:`rnc.metrics.STATUSES`.
+
+        ``converged`` only when the error stayed below :attr:`tolerance` over the last second.
+        """
+        error = self.max_error(1.0) if len(self.t) else np.inf
+        return metrics.verdict(interrupted=self.interrupted, diverged=self.diverged,
+                               limit_stop=self.limit_stop, max_error_last_second=error,
+                               tolerance=self.tolerance)
+
+    @property
+    def move(self) -> np.ndarray:
+        """|q_ref(t_f) - q0| per joint [rad], what settling is measured against."""
+        return np.abs(self.q_ref[-1] - self.q[0])
+
+    @property
+    def move_end(self) -> float:
+        """When the reference stops moving (v_ref = a_ref = 0 from then on) [s]."""
+        moving = np.flatnonzero(np.any(self.v_ref != 0.0, axis=1)
+                                | np.any(self.a_ref != 0.0, axis=1))
+        if len(moving) == 0:
+            return float(self.t[0])
+        return float(self.t[min(moving[-1] + 1, len(self.t) - 1)])
 
     @property
     def error(self) -> np.ndarray:
@@ -85,11 +129,12 @@ class Rollout:
     def e_u(self) -> float:
         """E_U of eq. 20 [N^2 m^2].
 
-        Compares U with U_Rob, the torque eq. 2 needs for the motion the plant simulated.
-        With ABA in the plant and RNEA here, both on the same model, state and acceleration,
-        it measures the round-off of that round trip, not the controller's quality.
+        Compares the applied U with U_Rob, the torque eq. 2 needs for the motion the plant
+        simulated. With ABA in the plant and RNEA here, both on the same model, state and
+        acceleration, it measures the round-off of that round trip, not the controller's
+        quality.
         """
-        return metrics.torque_error_eu(self.u, self.u_rob)
+        return metrics.torque_error_eu(self.u_applied, self.u_rob)
 
     def final_error(self) -> np.ndarray:
         """|phi| at the last step, per joint [rad]."""
@@ -99,9 +144,21 @@ class Rollout:
         """RMS of phi per joint over the last ``window`` seconds (all for None) [rad]."""
         return metrics.rms(self.error, metrics.window_mask(self.t, window))
 
-    def settling_time(self, band: float = 0.02) -> float | None:
-        """Time after which every joint stays within ``band`` of its initial error [s]."""
-        return metrics.settling_time(self.t, self.error, band)
+    def max_error(self, window: float | None = None) -> float:
+        """Largest |phi| over the joints and the last ``window`` seconds [rad]."""
+        return float(np.abs(self.error[metrics.window_mask(self.t, window)]).max())
+
+    def settling_time(self, band: float = metrics.SETTLING_BAND) -> float | None:
+        """Time from the start after which every joint stays inside its band [s].
+
+        The band is ``band`` times the joint's move (:func:`rnc.metrics.settling_band`).
+        """
+        return metrics.settling_time(self.t, self.error, self.move, band)
+
+    def limits(self) -> dict[str, list[float | None]]:
+        """Per joint, peak |U| / effort, saturated share, peak |v| / limit, range excursion."""
+        return metrics.limit_report(self.u, self.v, self.q, self.effort_limit,
+                                    self.velocity_limit, self.lower_limit, self.upper_limit)
 
     def mean_torque(self, window: float | None = 1.0) -> np.ndarray:
         """Mean of U over the last ``window`` seconds [N m]."""
@@ -133,26 +190,27 @@ class Rollout:
 
     def summary(self) -> dict[str, Any]:
         """The run's metrics as plain JSON-ready values."""
-        increases = self.lyapunov_increases()
-        settling = self.settling_time()
+        head = {"status": self.status, "partial": self.interrupted, "diverged": self.diverged,
+                "limit_stop": self.limit_stop, "stop_reason": self.stop_reason,
+                "tolerance_rad": self.tolerance}
         if len(self.t) == 0:
-            return {"status": self.status, "partial": True, "diverged": self.diverged,
-                    "stop_reason": self.stop_reason, "steps": 0}
+            return {**head, "partial": True, "steps": 0}
+        increases = self.lyapunov_increases()
         return {
-            "status": self.status,
-            "partial": self.status != "completed",
-            "diverged": self.diverged,
-            "stop_reason": self.stop_reason,
+            **head,
             "duration_s": self.duration,
             "steps": len(self.t),
             "final_error_rad": self.final_error().tolist(),
+            "max_error_last_second_rad": self.max_error(1.0),
             "rms_error_rad": self.rms_error().tolist(),
             "rms_error_last_second_rad": self.rms_error(1.0).tolist(),
-            "settling_time_s": settling,
+            "settling_time_s": self.settling_time(),
+            **self._move_metrics(),
             "E_U": self.e_u(),
             "final_U": self.u[-1].tolist(),
             "effort_rms_N_m": float(np.sqrt(np.mean(np.sum(self.u * self.u, axis=1)))),
             "max_abs_U": np.abs(self.u).max(axis=0).tolist(),
+            "limits": self.limits(),
             "mean_U_last_second": self.mean_torque(1.0).tolist(),
             "final_U_NC": self.u_nc[-1].tolist(),
             "final_tau_ref": self.tau_ref[-1].tolist(),
@@ -163,6 +221,18 @@ class Rollout:
             "lyapunov_increase_fraction": increases / max(len(self.t) - 1, 1),
         }
 
+    def _move_metrics(self) -> dict[str, Any]:
+        """For a reference that moves: tracking RMS during the move, settling after it."""
+        end = self.move_end
+        if end <= self.t[0]:
+            return {"move_end_s": None, "tracking_rms_during_move_rad": None,
+                    "settling_after_move_s": None}
+        during = self.t <= end
+        settling = self.settling_time()
+        return {"move_end_s": end,
+                "tracking_rms_during_move_rad": metrics.rms(self.error, during).tolist(),
+                "settling_after_move_s": None if settling is None else max(settling - end, 0.0)}
+
     def save(self, path: str | Path) -> Path:
         """Write the time series and metadata to an ``.npz``, atomically."""
         arrays = {name: getattr(self, name) for name in _ARRAYS}
@@ -172,6 +242,10 @@ class Rollout:
         arrays["interrupted"] = np.array(self.interrupted)
         arrays["stop_reason"] = np.array(self.stop_reason or "")
         arrays["robot_json"] = np.array(json.dumps(self.robot))
+        arrays["limit_stop"] = np.array(self.limit_stop)
+        arrays["tolerance"] = np.array(self.tolerance)
+        for name in _LIMITS:
+            arrays[name] = getattr(self, name)
         return write_npz(path, arrays)
 
     @classmethod
@@ -192,7 +266,13 @@ class Rollout:
     @classmethod
     def _read(cls, path: Path) -> Rollout:
         with np.load(path, allow_pickle=False) as data:
-            kwargs: dict[str, Any] = {name: data[name] for name in _ARRAYS}
+            kwargs: dict[str, Any] = {name: data[name] for name in _ARRAYS if name in data}
+            # Runs saved before actuators saturated applied what they commanded.
+            kwargs.setdefault("u_applied", kwargs["u"])
+            kwargs.update({name: data[name] for name in _LIMITS if name in data})
+            if "limit_stop" in data:
+                kwargs["limit_stop"] = bool(data["limit_stop"])
+                kwargs["tolerance"] = float(data["tolerance"])
             kwargs["joint_names"] = tuple(str(s) for s in data["joint_names"])
             kwargs["dt"] = float(data["dt"])
             kwargs["diverged"] = bool(data["diverged"])

@@ -19,17 +19,36 @@ import numpy as np
 
 from ._io import jsonable
 from .batch import BatchMember, BatchResult, run_batch
-from .controllers import get_controller
+from .controllers import ControllerSetup, get_controller
 from .disturbances import LoadChange, TorqueNoise
 from .exceptions import ConfigError, UnknownNameError
-from .plant import INTEGRATORS, Integrator, Plant, PlantConfig
-from .references import QuinticReference, Reference, SineReference, StepReference
+from .identification import identify_inertia
+from .metrics import TOLERANCE
+from .plant import INTEGRATORS, Integrator, Plant, PlantConfig, effort_limits
+from .references import (
+    QuinticReference,
+    Reference,
+    SineReference,
+    StepReference,
+    quintic_move_time,
+)
 from .robot import Robot
 from .rollout import Rollout
-from .simulation import SimulationConfig, simulate
+from .simulation import ON_LIMIT, SimulationConfig, simulate
 from .tuning import DesignTask, GainDesign, get_design
 
-REFERENCES = ("step", "quintic", "sine")
+REFERENCES = ("quintic", "step", "sine")
+
+#: t_f of a step or sine run when none is given [s].
+DEFAULT_DURATION = 10.0
+#: After a move, the slowest (integral) mode of the design must decay this many e-folds
+#: (e^-7 is about 1e-3) before t_f.
+SETTLING_E_FOLDS = 7.0
+#: The shortest settling time added to a move [s], and the verdict's window after it [s].
+MIN_SETTLING = 2.0
+VERDICT_WINDOW = 1.0
+#: A move's torques are checked by the design over the move and this long after it [s].
+FIT_TAIL = 2.0
 
 #: Default step per driven joint from q0 [rad], alternating in sign.
 DEFAULT_STEP = 0.5
@@ -45,9 +64,11 @@ class RunSpec:
         controller: a name of :data:`rnc.controllers.CONTROLLERS` (``nc``: the paper's).
         q0: initial positions [rad]; None: :func:`default_q0`.
         q_ref: target positions [rad]; None: :func:`default_qref`.
-        reference: ``step`` (the paper's), ``quintic`` (over ``move_time``) or ``sine``
-            (amplitude |q_ref - q0| around q0, ``frequency``).
-        duration: t_f [s].
+        reference: ``quintic`` (the default: a smooth move, timed from the limits when
+            ``move_time`` is None), ``step`` (the paper's) or ``sine`` (amplitude
+            |q_ref - q0| around q0, ``frequency``).
+        duration: t_f [s]; None: for a quintic, the move time plus a settling time from the
+            design (:func:`settling_time_after`), else :data:`DEFAULT_DURATION`.
         dt: control period [s].
         substeps: physics sub-steps per control period.
         integrator: the plant's integrator.
@@ -61,17 +82,24 @@ class RunSpec:
             derived from ``seed``, so that the runs of a study that differ only by seed
             share one design.
         mass_scale: factor on the masses of the model-based baselines' model.
-        move_time: duration of the quintic move [s].
+        move_time: duration of the quintic move [s]; None: the shortest that keeps the
+            move within shares of the velocity and effort limits
+            (:func:`rnc.references.quintic_move_time`, with the identified inertia).
         frequency: frequency of the sine reference [Hz].
         neural_overrides: NeuralConfig fields set on top of the gain design, as
             (name, value) pairs (a mapping is accepted).
+        effort_limit_scale: the actuators saturate at the URDF's effort limits times this;
+            None: no saturation, and the controller and the design know no limits.
+        on_limit: ``report`` or ``stop`` (a protective stop) at a velocity or range limit.
+        tolerance: converged when the error stays below this over the last second [rad].
+        allow_outside_limits: accept q0 and q_ref outside the joints' ranges.
     """
 
     controller: str = "nc"
     q0: tuple[float, ...] | None = None
     q_ref: tuple[float, ...] | None = None
-    reference: str = "step"
-    duration: float = 10.0
+    reference: str = "quintic"
+    duration: float | None = None
     dt: float = 1e-3
     substeps: int = 1
     integrator: Integrator = "semi_implicit_euler"
@@ -81,10 +109,14 @@ class RunSpec:
     seed: int = 0
     identification_seed: int = 0
     mass_scale: float = 1.0
-    move_time: float = 2.0
+    move_time: float | None = None
     frequency: float = 0.2
     neural_overrides: tuple[tuple[str, Any], ...] | Mapping[str, Any] = field(
         default_factory=tuple)
+    effort_limit_scale: float | None = 1.0
+    on_limit: str = "report"
+    tolerance: float = TOLERANCE
+    allow_outside_limits: bool = False
 
     def __post_init__(self) -> None:
         get_controller(self.controller)
@@ -93,8 +125,12 @@ class RunSpec:
             raise UnknownNameError("reference", self.reference, REFERENCES)
         if self.integrator not in INTEGRATORS:
             raise UnknownNameError("integrator", self.integrator, INTEGRATORS)
-        if not (np.isfinite(self.duration) and self.duration > 0.0):
-            raise ConfigError(f"duration must be > 0 [s], got {self.duration}")
+        for name in ("duration", "move_time"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0.0):
+                raise ConfigError(f"{name} must be > 0 [s], got {value}")
+        if self.on_limit not in ON_LIMIT:
+            raise UnknownNameError("on-limit policy", self.on_limit, ON_LIMIT)
         overrides = self.neural_overrides
         if isinstance(overrides, Mapping):
             overrides = tuple(sorted(overrides.items()))
@@ -107,9 +143,9 @@ class RunSpec:
             for name, value in overrides))
 
     def design_key(self) -> RunSpec:
-        """The spec with what the gain design does not depend on set to defaults."""
+        """The spec with what the move and the gains do not depend on set to defaults."""
         return replace(self, controller="nc", loads=(), seed=0, mass_scale=1.0,
-                       neural_overrides=())
+                       neural_overrides=(), on_limit="report", tolerance=TOLERANCE)
 
 
 @dataclass(frozen=True)
@@ -134,6 +170,10 @@ class Prepared:
         plant_config: the plant's settings (noise seeded from the run seed).
         design: the gains, with the spec's NeuralConfig overrides applied.
         weight_seed: seed of the initial weights.
+        duration: t_f [s].
+        move_time: the quintic's move time [s], None for other references.
+        effort_limit: the actuators' torque limits, which the plant applies and the
+            controller knows [N m] (inf: none), or None without saturation.
     """
 
     spec: RunSpec
@@ -143,6 +183,9 @@ class Prepared:
     plant_config: PlantConfig
     design: GainDesign
     weight_seed: int
+    duration: float
+    move_time: float | None
+    effort_limit: np.ndarray | None
 
     def context(self, robot: Robot) -> dict[str, Any]:
         """What the run was, for its summary."""
@@ -151,7 +194,8 @@ class Prepared:
         return dict(
             robot=robot.name, joints=robot.joint_names, locked_joints=robot.locked_joints,
             controller=spec.controller, reference=spec.reference, q0_rad=self.q0.tolist(),
-            q_ref_rad=self.q_ref.tolist(), gains=self.design.summary(), noise=spec.noise,
+            q_ref_rad=self.q_ref.tolist(), move_time_s=self.move_time,
+            gains=self.design.summary(), noise=spec.noise,
             mass_scale=spec.mass_scale, seed=spec.seed, neural=jsonable(asdict(neural)))
 
 
@@ -189,47 +233,99 @@ def default_qref(robot: Robot, q0: np.ndarray) -> np.ndarray:
     return np.clip(target, low, high)
 
 
-def make_reference(spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray) -> Reference:
-    """The reference of the spec, from q0 to q_ref."""
+def make_reference(spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
+                   move_time: float | None = None) -> Reference:
+    """The reference of the spec, from q0 to q_ref (a quintic over ``move_time`` [s])."""
     if spec.reference == "step":
         return StepReference(tuple(q_ref))
     if spec.reference == "quintic":
-        return QuinticReference(tuple(q0), tuple(q_ref), spec.move_time)
+        time = move_time or spec.move_time
+        if time is None:
+            raise ConfigError("a quintic reference needs a move time")
+        return QuinticReference(tuple(q0), tuple(q_ref), time)
     return SineReference(tuple(q0), tuple(np.abs(q_ref - q0)), spec.frequency)
 
 
-def prepare(robot: Robot, spec: RunSpec,
-            designs: dict[RunSpec, GainDesign] | None = None) -> Prepared:
+@dataclass(frozen=True)
+class _Plan:
+    """What a spec's runs share whatever their seed: the move, its duration, the gains."""
+
+    reference: Reference
+    move_time: float | None
+    duration: float
+    design: GainDesign
+
+
+def prepare(robot: Robot, spec: RunSpec, plans: dict[RunSpec, Any] | None = None) -> Prepared:
     """Poses, reference, plant settings and gains of ``spec`` on ``robot``.
 
     Args:
         robot: the arm.
         spec: the run.
-        designs: a cache of designs by :meth:`RunSpec.design_key`, shared between the
-            specs of a batch.
+        plans: a cache of moves and designs by :meth:`RunSpec.design_key`, shared between
+            the specs of a batch.
 
     Raises:
-        ConfigError: q0 or q_ref has the wrong length, or a bad parameter.
+        ConfigError: q0 or q_ref has the wrong length or lies outside the joint ranges,
+            or a bad parameter.
     """
-    q0 = default_q0(robot) if spec.q0 is None else _joints(spec.q0, robot, "q0")
-    q_ref = (default_qref(robot, q0) if spec.q_ref is None
-             else _joints(spec.q_ref, robot, "q_ref"))
+    q0, q_ref = _poses(robot, spec)
     noise_seed, weight_seed = run_seeds(spec.seed)
     plant_config = PlantConfig(dt=spec.dt, substeps=spec.substeps, integrator=spec.integrator,
                                noise=TorqueNoise(spec.noise, seed=noise_seed),
-                               load_changes=spec.loads)
-    reference = make_reference(spec, q0, q_ref)
+                               load_changes=spec.loads,
+                               effort_limit_scale=spec.effort_limit_scale)
     key = spec.design_key()
-    design = (designs or {}).get(key)
-    if design is None:
-        probe = replace(plant_config, noise=TorqueNoise(spec.noise,
-                                                        seed=spec.identification_seed))
-        design = get_design(spec.gains)(DesignTask(robot, q0, reference, spec.duration, probe))
-        if designs is not None:
-            designs[key] = design
+    plan = (plans or {}).get(key)
+    if plan is None:
+        plan = _plan(robot, spec, q0, q_ref, plant_config)
+        if plans is not None:
+            plans[key] = plan
+    design = plan.design
     if spec.neural_overrides:
         design = replace(design, neural=replace(design.neural, **dict(spec.neural_overrides)))
-    return Prepared(spec, q0, q_ref, reference, plant_config, design, weight_seed)
+    effort = (None if spec.effort_limit_scale is None
+              else effort_limits(robot, spec.effort_limit_scale))
+    return Prepared(spec, q0, q_ref, plan.reference, plant_config, design, weight_seed,
+                    plan.duration, plan.move_time, effort)
+
+
+def _plan(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
+          plant_config: PlantConfig) -> _Plan:
+    """The move (timed from the limits when asked), the gains that fit it, t_f."""
+    probe = replace(plant_config, load_changes=(),
+                    noise=TorqueNoise(spec.noise, seed=spec.identification_seed))
+    limits = robot.joint_limits
+    effort = (None if spec.effort_limit_scale is None
+              else effort_limits(robot, spec.effort_limit_scale))
+    estimate, move_time = None, spec.move_time
+    if spec.reference == "quintic" and move_time is None:
+        if spec.gains == "model":
+            inertia = robot.mass_matrix(q0)
+        else:  # model-free: the same identification that `auto` designs from
+            estimate = identify_inertia(Plant(robot, probe, q0=q0))
+            inertia = estimate.inertia
+        move_time = quintic_move_time(q_ref - q0, inertia,
+                                      limits.effort if effort is None else effort,
+                                      limits.velocity)
+    reference = make_reference(spec, q0, q_ref, move_time)
+    checked = spec.duration or (DEFAULT_DURATION if move_time is None else move_time + FIT_TAIL)
+    design = get_design(spec.gains)(DesignTask(robot, q0, reference, checked, probe,
+                                               estimate=estimate, effort=effort))
+    duration = spec.duration or (DEFAULT_DURATION if move_time is None
+                                 else move_time + settling_time_after(design))
+    return _Plan(reference, move_time, duration, design)
+
+
+def settling_time_after(design: GainDesign) -> float:
+    """How long a run goes on after its move [s].
+
+    The design's slowest mode decays :data:`SETTLING_E_FOLDS` e-folds (at least
+    :data:`MIN_SETTLING`), then the verdict's last second.
+    """
+    # The integrator pole p_i is 2 psi in every design (psi = p_i / 2; the paper's psi = 2).
+    slowest = 2.0 * design.neural.psi
+    return max(MIN_SETTLING, SETTLING_E_FOLDS / slowest) + VERDICT_WINDOW
 
 
 def execute(robot: Robot, spec: RunSpec, *, progress: bool = False, label: str | None = None,
@@ -247,8 +343,8 @@ def execute(robot: Robot, spec: RunSpec, *, progress: bool = False, label: str |
         checkpoint_every: wall time between two checkpoints [s].
     """
     prepared = prepare(robot, spec)
-    controller = get_controller(spec.controller).build(
-        robot, prepared.design, seed=prepared.weight_seed, mass_scale=spec.mass_scale)
+    controller = get_controller(spec.controller).build(ControllerSetup(
+        robot, prepared.design, prepared.weight_seed, spec.mass_scale, prepared.effort_limit))
     plant = Plant(robot, prepared.plant_config, q0=prepared.q0)
     start = time.perf_counter()
     context = prepared.context(robot)
@@ -259,7 +355,7 @@ def execute(robot: Robot, spec: RunSpec, *, progress: bool = False, label: str |
         if len(rollout.t):
             summary.update(
                 gravity_torque_at_reference=plant.gravity_torque(
-                    prepared.reference(spec.duration)[0]).tolist(),
+                    prepared.reference(prepared.duration)[0]).tolist(),
                 torque_comparison=rollout.torque_comparison(1.0))
         return RunResult(rollout, plant, prepared.design, summary)
 
@@ -270,9 +366,10 @@ def execute(robot: Robot, spec: RunSpec, *, progress: bool = False, label: str |
             checkpoint(partial)
 
     rollout = simulate(plant, controller, prepared.reference,
-                       SimulationConfig(duration=spec.duration, progress=progress,
+                       SimulationConfig(duration=prepared.duration, progress=progress,
                                         label=label or f"{robot.name} {spec.controller}",
-                                        checkpoint_every=checkpoint_every),
+                                        checkpoint_every=checkpoint_every,
+                                        on_limit=spec.on_limit, tolerance=spec.tolerance),
                        checkpoint=on_checkpoint if checkpoint is not None else None)
     return result(rollout)
 
@@ -285,8 +382,8 @@ def execute_batch(robot: Robot, specs: Sequence[RunSpec], *, threads: int = 2,
 
     Raises:
         ConfigError: the specs cannot share a batch (a controller the batch cannot run,
-            different periods, durations or hidden sizes, a reference other than a step,
-            sub-steps or another integrator).
+            different periods, durations, limit policies or hidden sizes, a sine
+            reference, sub-steps or another integrator).
     """
     if not specs:
         raise ConfigError("a batch needs at least one run")
@@ -294,27 +391,52 @@ def execute_batch(robot: Robot, specs: Sequence[RunSpec], *, threads: int = 2,
     for spec in specs:
         if not get_controller(spec.controller).batchable:
             raise ConfigError(f"controller {spec.controller!r} cannot run in a batch")
-        if (spec.dt, spec.duration) != (first.dt, first.duration):
-            raise ConfigError("every run of a batch needs the same dt and duration")
-        if (spec.reference, spec.substeps, spec.integrator) != ("step", 1,
-                                                                "semi_implicit_euler"):
-            raise ConfigError("a batch runs step references with one semi-implicit Euler "
-                              "step per period")
-    designs: dict[RunSpec, GainDesign] = {}
-    prepared = [prepare(robot, spec, designs) for spec in specs]
-    members = [BatchMember(tuple(p.q0), tuple(p.q_ref),
-                           replace(p.design.neural, seed=p.weight_seed), noise=p.spec.noise,
-                           noise_seed=p.plant_config.noise.seed,  # type: ignore[union-attr]
-                           loads=p.spec.loads) for p in prepared]
-    return run_batch(robot, members, duration=first.duration, dt=first.dt, threads=threads,
+        if spec.dt != first.dt or (spec.on_limit, spec.tolerance) != (first.on_limit,
+                                                                       first.tolerance):
+            raise ConfigError("every run of a batch needs the same dt, on_limit and tolerance")
+        if spec.reference == "sine" or (spec.substeps, spec.integrator) != (
+                1, "semi_implicit_euler"):
+            raise ConfigError("a batch runs step and quintic references with one "
+                              "semi-implicit Euler step per period")
+    plans: dict[RunSpec, Any] = {}
+    prepared = [prepare(robot, spec, plans) for spec in specs]
+    if len({p.duration for p in prepared}) != 1:
+        raise ConfigError("every run of a batch needs the same duration (give one)")
+    members = [BatchMember(
+        tuple(p.q0), tuple(p.q_ref), replace(p.design.neural, seed=p.weight_seed),
+        noise=p.spec.noise, noise_seed=p.plant_config.noise.seed,  # type: ignore[union-attr]
+        loads=p.spec.loads, move_time=p.move_time,
+        effort_limit=None if p.effort_limit is None else tuple(p.effort_limit))
+        for p in prepared]
+    return run_batch(robot, members, duration=prepared[0].duration, dt=first.dt,
+                     threads=threads, on_limit=first.on_limit, tolerance=first.tolerance,
                      progress=progress)
 
 
 def _safe_limits(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    low, high = robot.lower_limits, robot.upper_limits
-    finite = np.isfinite(low) & np.isfinite(high) & (high > low)
-    margin = np.where(finite, LIMIT_MARGIN * (high - low), 0.0)
-    return np.where(finite, low + margin, -np.inf), np.where(finite, high - margin, np.inf)
+    limits = robot.joint_limits
+    low, high = limits.lower, limits.upper
+    finite = np.isfinite(low) & np.isfinite(high)
+    margin = np.where(finite, LIMIT_MARGIN * np.where(finite, high - low, 0.0), 0.0)
+    return low + margin, high - margin
+
+
+def _poses(robot: Robot, spec: RunSpec) -> tuple[np.ndarray, np.ndarray]:
+    """q0 and q_ref of the spec, inside the joint ranges unless it allows otherwise."""
+    q0 = default_q0(robot) if spec.q0 is None else _joints(spec.q0, robot, "q0")
+    q_ref = (default_qref(robot, q0) if spec.q_ref is None
+             else _joints(spec.q_ref, robot, "q_ref"))
+    if not spec.allow_outside_limits:
+        limits = robot.joint_limits
+        for name, pose in (("q0", q0), ("q_ref", q_ref)):
+            outside = (pose < limits.lower) | (pose > limits.upper)
+            if outside.any():
+                j = int(np.flatnonzero(outside)[0])
+                raise ConfigError(
+                    f"{name} of {robot.joint_names[j]} is {pose[j]:g} rad, outside its range "
+                    f"[{limits.lower[j]:g}, {limits.upper[j]:g}] (--allow-outside-limits to "
+                    "insist)")
+    return q0, q_ref
 
 
 def _joints(values: tuple[float, ...], robot: Robot, name: str) -> np.ndarray:

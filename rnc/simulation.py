@@ -10,15 +10,20 @@ from typing import Any
 import numpy as np
 
 from .controllers.controller import Controller
-from .exceptions import ConfigError, SingularJacobianError
+from .exceptions import ConfigError, SingularJacobianError, UnknownNameError
+from .metrics import TOLERANCE
 from .plant import Plant
 from .references import Reference
+from .robot import JointLimits
 from .rollout import Rollout
+
+#: What a velocity or range violation does (``SimulationConfig.on_limit``).
+ON_LIMIT = ("report", "stop")
 
 
 @dataclass(frozen=True)
 class SimulationConfig:
-    """How long a run lasts and when it counts as diverged.
+    """How long a run lasts, when it counts as diverged, and what a joint limit does.
 
     The paper gives neither its simulation length nor its control period: t_f = 10 s and
     dt = 1 ms (the plant's) are this project's defaults.
@@ -31,6 +36,12 @@ class SimulationConfig:
         progress: show a progress bar on standard error.
         label: text in front of the progress bar.
         checkpoint_every: wall time between two checkpoints [s].
+        on_limit: ``report`` (default): velocity and range violations are recorded
+            (:meth:`Rollout.limits`); ``stop``: the first one stops the run, as a real
+            arm's protective stop (status ``limit_stop``).
+        tolerance: a run has converged when its error stayed below this over the last
+            second [rad]; 1e-2 rad, under which the paper's three cases converge (their
+            hard-noise final error is about 1.1e-3 rad).
     """
 
     duration: float = 10.0
@@ -40,10 +51,14 @@ class SimulationConfig:
     progress: bool = False
     label: str = "simulating"
     checkpoint_every: float = 5.0
+    on_limit: str = "report"
+    tolerance: float = TOLERANCE
 
     def __post_init__(self) -> None:
+        if self.on_limit not in ON_LIMIT:
+            raise UnknownNameError("on-limit policy", self.on_limit, ON_LIMIT)
         for name in ("duration", "max_position", "max_velocity", "max_torque",
-                     "checkpoint_every"):
+                     "checkpoint_every", "tolerance"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0.0):
                 raise ConfigError(f"{name} must be > 0, got {value}")
@@ -79,8 +94,10 @@ def simulate(
     if controller.dof != plant.model.nv:
         raise ConfigError(f"controller has {controller.dof} joints, the plant has "
                           f"{plant.model.nv}")
-    log = _Log(plant, steps)
+    log = _Log(plant, steps, config.tolerance)
     names = plant.robot.joint_names
+    limits = plant.robot.joint_limits
+    applied = None
     bar = _progress_bar(steps, config)
     last_checkpoint = time.monotonic()
     try:
@@ -89,7 +106,8 @@ def simulate(
             q, v = plant.q.copy(), plant.v.copy()
             q_ref, v_ref, a_ref = reference(t)
             try:
-                u = np.asarray(controller.step(t, q, v, q_ref, v_ref, a_ref), dtype=float)
+                u = np.asarray(controller.step(t, q, v, q_ref, v_ref, a_ref, applied),
+                               dtype=float)
             except SingularJacobianError as error:
                 log.stop("diverged", f"controller failed at t = {t:.4f} s: {error}")
                 break
@@ -97,11 +115,15 @@ def simulate(
                                                       names, t)):
                 break
             plant.step(u)
+            applied = plant.last_applied
             log.record(k, t, q, v, u, controller, q_ref, v_ref, a_ref)
             if log.stop("diverged", (
                     divergence_reason(plant.q, config.max_position, "position q", names, plant.t)
                     or divergence_reason(plant.v, config.max_velocity, "velocity v", names,
                                          plant.t))):
+                break
+            if config.on_limit == "stop" and log.stop("limit_stop", limit_reason(
+                    plant.q, plant.v, limits, names, plant.t)):
                 break
             if k % 256 == 0:
                 if bar is not None:
@@ -121,10 +143,12 @@ def simulate(
 class _Log:
     """The rows of a run, pre-allocated; a row counts once all of it is written."""
 
-    NAMES = ("q", "v", "a", "u", "u_nc", "disturbance", "q_ref", "v_ref", "a_ref")
+    NAMES = ("q", "v", "a", "u", "u_applied", "u_nc", "disturbance", "q_ref", "v_ref",
+             "a_ref")
 
-    def __init__(self, plant: Plant, steps: int) -> None:
+    def __init__(self, plant: Plant, steps: int, tolerance: float) -> None:
         self.plant = plant
+        self.tolerance = tolerance
         d = plant.model.nv
         self.arrays = {name: np.full((steps, d), np.nan) for name in self.NAMES}
         self.t = np.full(steps, np.nan)
@@ -140,6 +164,7 @@ class _Log:
         plant = self.plant
         self.t[k] = t
         for name, value in (("q", q), ("v", v), ("a", plant.last_acceleration), ("u", u),
+                            ("u_applied", plant.last_applied),
                             ("u_nc", controller.feedforward),
                             ("disturbance", plant.last_disturbance),
                             ("q_ref", q_ref), ("v_ref", v_ref), ("a_ref", a_ref)):
@@ -161,6 +186,7 @@ class _Log:
         step, so that the loop itself stays lean.
         """
         n, plant = self.rows, self.plant
+        limits = plant.robot.joint_limits
         rows = np.arange(n)
         arrays = {name: values[:n].copy() for name, values in self.arrays.items()}
         arrays["u_rob"] = plant.inverse_dynamics_along(
@@ -171,7 +197,23 @@ class _Log:
             t=self.t[:n].copy(), lyapunov=self.lyapunov[:n].copy(), **arrays,
             joint_names=tuple(plant.robot.joint_names), dt=plant.config.dt,
             diverged=self.status == "diverged", interrupted=self.status == "interrupted",
-            stop_reason=self.reason, robot=plant.robot.description())
+            limit_stop=self.status == "limit_stop", stop_reason=self.reason,
+            robot=plant.robot.description(), effort_limit=plant.effort_limit,
+            velocity_limit=limits.velocity, lower_limit=limits.lower,
+            upper_limit=limits.upper, tolerance=self.tolerance)
+
+
+def limit_reason(q: np.ndarray, v: np.ndarray, limits: JointLimits, names: list[str],
+                 t: float) -> str | None:
+    """Why the state breaks a joint limit (speed or range), or None."""
+    for j, name in enumerate(names):
+        if abs(v[j]) > limits.velocity[j]:
+            return (f"velocity of {name} |{v[j]:.3g}| rad/s > its limit "
+                    f"{limits.velocity[j]:g} at t = {t:.4f} s")
+        if not limits.lower[j] <= q[j] <= limits.upper[j]:
+            return (f"position of {name} {q[j]:.4g} rad outside its range "
+                    f"[{limits.lower[j]:g}, {limits.upper[j]:g}] at t = {t:.4f} s")
+    return None
 
 
 def divergence_reason(values: np.ndarray, bound: float, what: str, names: list[str],

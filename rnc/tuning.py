@@ -31,13 +31,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from .controllers.gains import gain_matrix
 from .controllers.neural import NeuralConfig
 from .exceptions import ConfigError, lookup
-from .identification import identify_inertia
+from .identification import InertiaEstimate, identify_inertia
 from .plant import Plant, PlantConfig
 from .references import Reference
 from .robot import Robot
@@ -67,6 +68,10 @@ class DesignOptions:
         hidden: hidden neurons m; None picks 1 for d <= 3 (the paper) and 8 above (m = 1
             loses rank on 6-7 DOF arms).
         damping: pseudo-inverse damping.
+        torque_margin: when the design fits the actuators, the predicted peak torque of
+            every joint must stay below (1 - torque_margin) times its limit: 0.2 leaves a
+            fifth for what the linear prediction does not see (gravity changing along the
+            move, noise, the network's own transient).
     """
 
     bandwidths: tuple[float, ...] = BANDWIDTHS
@@ -77,6 +82,7 @@ class DesignOptions:
     inertia_scales: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
     hidden: int | None = None
     damping: float = 1e-3
+    torque_margin: float = 0.2
 
 
 @dataclass(frozen=True)
@@ -97,6 +103,11 @@ class GainDesign:
         source: where the inertia came from (``identified``, ``model`` or ``paper``).
         samples: how many inertia matrices were checked.
         tried: (p, ratio, beta, spectral radius) of every candidate examined.
+        expected_peak_torque: per joint, the largest |U| the linearised loop predicts for
+            the run's reference (:func:`expected_peak_torque`) [N m], or None when the
+            design was not asked to fit the actuators.
+        fits_limits: that prediction is within the torque limits less the margin (None:
+            not checked).
     """
 
     neural: NeuralConfig
@@ -111,6 +122,8 @@ class GainDesign:
     source: str
     samples: int
     tried: tuple[tuple[float, float, float, float], ...] = field(default_factory=tuple)
+    expected_peak_torque: np.ndarray | None = None
+    fits_limits: bool | None = None
 
     @property
     def stable(self) -> bool:
@@ -133,6 +146,9 @@ class GainDesign:
             "psi": self.neural.psi,
             "lambda1_diag": np.diag(gain_matrix(self.neural.lambda1, d, "lambda1")).tolist(),
             "lambda2_diag": np.diag(gain_matrix(self.neural.lambda2, d, "lambda2")).tolist(),
+            "expected_peak_torque_N_m": None if self.expected_peak_torque is None
+            else self.expected_peak_torque.tolist(),
+            "fits_limits": self.fits_limits,
         }
 
 
@@ -172,6 +188,90 @@ def sampled_loop_matrix(
     return np.column_stack([step(e) for e in np.eye(5 * d)])
 
 
+def tracking_matrices(inertia: np.ndarray, neural: NeuralConfig, dt: float
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The loop of :func:`sampled_loop_matrix` driven by a reference, in absolute q.
+
+    z = (q, v, U_NC - G, U_dot estimate, U_(k-1)) and w = (q_ref, v_ref) give
+    z_(k+1) = A z_k + B w_k and the torque U_k - G = C z_k + D w_k.
+
+    Returns:
+        ``(A, B, C, D)``.
+    """
+    d = inertia.shape[0]
+    kp = gain_matrix(neural.lambda2, d, "lambda2")
+    kd = gain_matrix(neural.lambda1, d, "lambda1")
+    gamma = gain_matrix(neural.phi_gain, d, "phi_gain")
+    inverse = np.linalg.inv(inertia)
+    alpha = dt / (neural.u_dot_time_constant + dt)
+    beta, psi = neural.u_dot_weight, neural.psi
+
+    def step(z: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q, v, c, ud, u_prev = z.reshape(5, d)
+        q_ref, v_ref = w.reshape(2, d)
+        e = -kp @ (q - q_ref) - kd @ (v - v_ref)
+        u = c + e
+        ud = (1 - alpha) * ud + alpha / dt * (u - u_prev)
+        r = beta * ud + psi * e - gamma @ (q - q_ref)
+        v = v + dt * (inverse @ u)
+        return np.concatenate([q + dt * v, v, c + dt * r, ud, u]), u
+
+    zeros_z, zeros_w = np.zeros(5 * d), np.zeros(2 * d)
+    a_cols, c_cols = zip(*(step(e, zeros_w) for e in np.eye(5 * d)), strict=True)
+    b_cols, d_cols = zip(*(step(zeros_z, e) for e in np.eye(2 * d)), strict=True)
+    return (np.column_stack(a_cols), np.column_stack(b_cols), np.column_stack(c_cols),
+            np.column_stack(d_cols))
+
+
+def expected_peak_torque(inertia: np.ndarray, gravity: np.ndarray, neural: NeuralConfig,
+                         dt: float, reference: Reference, duration: float,
+                         q0: np.ndarray) -> np.ndarray:
+    """Per joint, the largest |U| the linearised loop predicts over a run [N m].
+
+    The loop starts at rest at q0 with U_NC = 0, so feedback first holds the arm against
+    ``gravity`` (the identified G(q0), taken as constant along the move) while the network
+    learns it.
+
+    Args:
+        inertia: the nominal M [kg m^2].
+        gravity: G(q0) [N m].
+        neural: the law's parameters.
+        dt: control period [s].
+        reference: the run's reference.
+        duration: t_f [s].
+        q0: initial positions [rad].
+    """
+    a, b, c, dd = tracking_matrices(inertia, neural, dt)
+    d = len(q0)
+    z = np.concatenate([q0, np.zeros(d), -gravity, np.zeros(d), np.zeros(d)])
+    peak = np.zeros(d)
+    for k in range(round(duration / dt) + 1):
+        q_ref, v_ref, _ = reference(k * dt)
+        w = np.concatenate([q_ref, v_ref])
+        peak = np.maximum(peak, np.abs(c @ z + dd @ w + gravity))
+        z = a @ z + b @ w
+    return peak
+
+
+@dataclass(frozen=True)
+class TorqueFit:
+    """What a design must fit: the run's reference and the actuators' torque limits.
+
+    Attributes:
+        reference: the run's reference.
+        duration: t_f [s].
+        q0: initial positions [rad].
+        gravity: G(q0), identified or from the model [N m].
+        effort: torque limits [N m] (inf: none).
+    """
+
+    reference: Reference
+    duration: float
+    q0: np.ndarray
+    gravity: np.ndarray
+    effort: np.ndarray
+
+
 def spectral_radius(matrix: np.ndarray) -> float:
     """Largest eigenvalue modulus."""
     return float(np.abs(np.linalg.eigvals(matrix)).max())
@@ -205,6 +305,7 @@ def design_gains(
     samples: Sequence[np.ndarray] | None = None,
     source: str = "identified",
     options: DesignOptions | None = None,
+    fit: TorqueFit | None = None,
 ) -> GainDesign:
     """Design the law's parameters for an arm of nominal inertia ``inertia``.
 
@@ -215,10 +316,13 @@ def design_gains(
             None checks ``inertia`` scaled by ``options.inertia_scales``.
         source: label of the inertia's origin, recorded in the design.
         options: the design's choices.
+        fit: the run's reference and torque limits; given, the design takes the fastest
+            bandwidth whose predicted peak torque fits them (:func:`_fastest_that_fits`).
 
     Returns:
-        The candidate with the smallest worst-case pole radius for the first beta that
-        meets the margin, else for the beta that comes closest (``stable`` is then False).
+        For the first beta that meets the margin (else the beta that comes closest:
+        ``stable`` is then False), the candidate with the smallest worst-case pole radius,
+        or with ``fit`` the fastest one that fits the actuators.
     """
     options = options or DesignOptions()
     inertia = 0.5 * (np.asarray(inertia, dtype=float) + np.asarray(inertia, dtype=float).T)
@@ -242,12 +346,49 @@ def design_gains(
     chosen = next((b for b in options.betas if best[b][2] <= required),
                   min(best, key=lambda b: best[b][2]))
     p, ratio, radius, config = best[chosen]
+    peak, fits = None, None
+    if fit is not None:
+        p, ratio, radius, config, peak, fits = _fastest_that_fits(
+            inertia, dt, fit, options, chosen, required, tried, best[chosen])
     return GainDesign(
         neural=config,
         kp=np.asarray(config.lambda2) + config.psi * np.asarray(config.lambda1),
         kd=np.asarray(config.lambda1), bandwidth=p, ratio=ratio, beta=chosen,
         spectral_radius=radius, required_radius=required, inertia=inertia, source=source,
-        samples=len(checks), tried=tuple(tried))
+        samples=len(checks), tried=tuple(tried), expected_peak_torque=peak,
+        fits_limits=fits)
+
+
+def _fastest_that_fits(inertia: np.ndarray, dt: float, fit: TorqueFit,
+                       options: DesignOptions, beta: float, required: float,
+                       tried: Sequence[tuple[float, float, float, float]],
+                       fallback: tuple[float, float, float, NeuralConfig]) -> tuple[Any, ...]:
+    """The fastest bandwidth (its best ratio) whose predicted peak torque fits the limits.
+
+    Candidates must meet the pole margin; if none fits, the one with the smallest peak
+    relative to the limits is returned with ``fits`` False.
+    """
+    allowed = (1.0 - options.torque_margin) * fit.effort
+    per_bandwidth: dict[float, tuple[float, float]] = {}
+    for p, ratio, b, radius in tried:
+        if b == beta and radius <= required and (
+                p not in per_bandwidth or radius < per_bandwidth[p][1]):
+            per_bandwidth[p] = (ratio, radius)
+    best_try: tuple[Any, ...] | None = None
+    for p in sorted(per_bandwidth, reverse=True):
+        ratio, radius = per_bandwidth[p]
+        config = neural_config_for(inertia, p, ratio, beta, options)
+        peak = expected_peak_torque(inertia, fit.gravity, config, dt, fit.reference,
+                                    fit.duration, fit.q0)
+        if np.all(peak <= allowed):
+            return p, ratio, radius, config, peak, True
+        worst = float(np.max(peak / fit.effort))
+        if best_try is None or worst < best_try[0]:
+            best_try = (worst, p, ratio, radius, config, peak)
+    if best_try is None:
+        p, ratio, radius, config = fallback
+        return p, ratio, radius, config, None, False
+    return (*best_try[1:], False)
 
 
 @dataclass(frozen=True)
@@ -258,10 +399,13 @@ class DesignTask:
         robot: the arm (only model-based designs read its model).
         q0: initial positions [rad].
         reference: the desired motion.
-        duration: t_f [s].
+        duration: how long the reference is checked for (the design's fit) [s].
         plant_config: the run's plant (period, integrator, noise); identification runs on
             a plant of its own with these settings and no load change.
         options: the design's choices.
+        estimate: the run's identification, when it made one (``auto`` reuses it).
+        effort: the actuators' torque limits to fit [N m] (inf: none), or None to design
+            for the poles alone.
     """
 
     robot: Robot
@@ -270,14 +414,28 @@ class DesignTask:
     duration: float
     plant_config: PlantConfig
     options: DesignOptions = field(default_factory=DesignOptions)
+    estimate: InertiaEstimate | None = None
+    effort: np.ndarray | None = None
+
+    def identify(self) -> InertiaEstimate:
+        """The identification at q0 (model-free): the run's, or one made now."""
+        if self.estimate is not None:
+            return self.estimate
+        probe = Plant(self.robot, replace(self.plant_config, load_changes=()), q0=self.q0)
+        return identify_inertia(probe)
+
+    def fit(self, gravity: np.ndarray) -> TorqueFit | None:
+        """What the design must fit, given G(q0), or None without torque limits."""
+        if self.effort is None:
+            return None
+        return TorqueFit(self.reference, self.duration, self.q0, gravity, self.effort)
 
 
 def design_identified(task: DesignTask) -> GainDesign:
     """``auto``: gains from an inertia identified by torque pulses at q0 (model-free)."""
-    probe = Plant(task.robot, replace(task.plant_config, load_changes=()), q0=task.q0)
-    estimate = identify_inertia(probe)
+    estimate = task.identify()
     return design_gains(estimate.inertia, task.plant_config.dt, options=task.options,
-                        source="identified (torque pulses)")
+                        source="identified (torque pulses)", fit=task.fit(estimate.gravity))
 
 
 def design_model(task: DesignTask) -> GainDesign:
@@ -286,7 +444,8 @@ def design_model(task: DesignTask) -> GainDesign:
     samples = [task.robot.mass_matrix(q) for q in [*poses, task.q0]]
     return design_gains(task.robot.mass_matrix(task.q0), task.plant_config.dt,
                         samples=samples, options=task.options,
-                        source="model (Pinocchio mass matrix)")
+                        source="model (Pinocchio mass matrix)",
+                        fit=task.fit(task.robot.gravity_torque(task.q0)))
 
 
 def design_paper(task: DesignTask) -> GainDesign:

@@ -14,10 +14,7 @@ from typing import NoReturn
 
 from ..exceptions import RncError
 from . import bench, compare, paper, replay, robots, run, sweep
-
-EXIT_INTERNAL_ERROR = 1
-EXIT_USER_ERROR = 2
-EXIT_INTERRUPTED = 130
+from ._exit import INTERNAL_ERROR, SIGINT, TABLE, USER_ERROR
 
 SUBCOMMANDS = (paper, robots, run, replay, sweep, bench, compare)
 
@@ -26,12 +23,13 @@ class _Parser(argparse.ArgumentParser):
     """Usage errors as one ``error:`` line (exit status 2), like every other user error."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USER_ERROR, f"error: {message} (see '{self.prog} --help')\n")
+        self.exit(USER_ERROR, f"error: {message} (see '{self.prog} --help')\n")
 
 
 def get_argument_parser() -> argparse.ArgumentParser:
     """The parser of the ``rnc`` command."""
-    parser = _Parser(prog="rnc", description="Robust neural control for robot arms.")
+    parser = _Parser(prog="rnc", description="Robust neural control for robot arms.",
+                     epilog=TABLE, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in SUBCOMMANDS:
@@ -52,13 +50,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.debug:
             traceback.print_exc()
         print(f"error: {error}", file=sys.stderr)
-        return EXIT_USER_ERROR
+        return USER_ERROR
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return SIGINT
     except Exception as error:  # the CLI boundary: report instead of a bare traceback
         if args.debug:
             traceback.print_exc()
         print(f"internal error: {type(error).__name__}: {error} (rerun with --debug for the "
               "traceback)", file=sys.stderr)
-        return EXIT_INTERNAL_ERROR
+        return INTERNAL_ERROR

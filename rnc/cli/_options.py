@@ -99,14 +99,29 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
                         "negative")
     parser.add_argument("--qref", type=float_list, help="target positions [rad] (default: "
                         "the catalog's, else q0 + 0.5 rad alternating, inside the limits)")
-    parser.add_argument("--reference", choices=REFERENCES, default="step",
-                        help="default: %(default)s")
-    parser.add_argument("--move-time", type=float, default=2.0,
-                        help="quintic move [s] (default: %(default)s)")
+    parser.add_argument("--reference", choices=REFERENCES, default=REFERENCES[0],
+                        help="quintic: a smooth move timed from the limits; step: the "
+                             "paper's case; sine (default: %(default)s)")
+    parser.add_argument("--move-time", type=float,
+                        help="quintic move [s] (default: the shortest within half the "
+                             "velocity limits and 30 %% of the effort limits for M a)")
     parser.add_argument("--frequency", type=float, default=0.2,
                         help="sine frequency [Hz] (default: %(default)s)")
-    parser.add_argument("--duration", type=float, default=10.0,
-                        help="t_f [s] (default: %(default)s)")
+    parser.add_argument("--duration", type=float,
+                        help="t_f [s] (default: a quintic's move time plus the design's "
+                             "settling time, printed; 10 s for step and sine)")
+    parser.add_argument("--effort-limits", type=_effort_limits, default=1.0,
+                        metavar="urdf|none|SCALE",
+                        help="the actuators saturate at the URDF's effort limits (urdf, the "
+                             "default), at SCALE times them, or never (none)")
+    parser.add_argument("--on-limit", choices=["report", "stop"], default="report",
+                        help="a velocity or range violation is reported, or stops the run "
+                             "like a protective stop (default: %(default)s)")
+    parser.add_argument("--tolerance", type=float, default=1e-2,
+                        help="converged: the error stays below this over the last second "
+                             "[rad] (default: %(default)s)")
+    parser.add_argument("--allow-outside-limits", action="store_true",
+                        help="accept q0 and q_ref outside the joint ranges")
     parser.add_argument("--dt", type=float, default=1e-3,
                         help="control period [s] (default: %(default)s)")
     parser.add_argument("--noise", type=floats, default=0.0,
@@ -137,7 +152,9 @@ def spec_from_args(args: argparse.Namespace) -> Any:
         duration=args.duration, dt=args.dt, noise=args.noise, loads=tuple(args.load),
         gains=args.gains, seed=args.seed, mass_scale=args.mass_scale,
         move_time=args.move_time, frequency=args.frequency,
-        neural_overrides=neural_overrides(args))
+        neural_overrides=neural_overrides(args), effort_limit_scale=args.effort_limits,
+        on_limit=args.on_limit, tolerance=args.tolerance,
+        allow_outside_limits=args.allow_outside_limits)
 
 
 def add_replay_options(parser: argparse.ArgumentParser, flag: str, text: str) -> None:
@@ -154,6 +171,22 @@ def export(rollout: Any, robot: Any, path: Path, fps: float, title: str) -> None
     info = export_html(rollout, path, robot, fps=fps, title=title)
     print(f"wrote {info.path} ({info.size_bytes / 1e6:.1f} MB, {info.frames} frames at "
           f"{info.fps:g} fps, {info.seconds:.1f} s)")
+
+
+def _effort_limits(text: str) -> float | None:
+    """``urdf`` (1), ``none`` (None) or a positive scale."""
+    if text == "urdf":
+        return 1.0
+    if text == "none":
+        return None
+    try:
+        scale = float(text)
+    except ValueError:
+        scale = float("nan")
+    if not (scale > 0.0 and scale < float("inf")):
+        raise argparse.ArgumentTypeError(
+            f"expected urdf, none or a scale > 0, got {text!r}")
+    return scale
 
 
 def _locks(text: str) -> dict[str, float]:

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ._exit import TABLE, run_exit_status
 from ._options import add_neural_options, add_replay_options, export, neural_overrides
 
 
@@ -14,6 +15,7 @@ def add_parser(commands: Any) -> None:
     """Register the subcommand."""
     parser = commands.add_parser(
         "paper", help="reproduce the paper's three simulation cases (section V)",
+        epilog=TABLE, formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Run the neural controller on the Table 1 arm through the paper's three "
                     "cases and compare with the paper's reported figures.")
     parser.add_argument("--out", type=Path, default=Path("paper_out"),
@@ -59,4 +61,4 @@ def run(args: argparse.Namespace) -> int:
         robot = load_robot("table1")
         for name, rollout in report.rollouts.items():
             export(rollout, robot, args.html_dir / f"{name}.html", args.fps, name)
-    return 0
+    return run_exit_status(*(s["status"] for s in report.summaries.values()))

@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..metrics import scalar_metrics
+from ._exit import TABLE, run_exit_status
 from ._options import add_replay_options, add_run_options, export, robot_from_args, spec_from_args
 
 
@@ -14,7 +16,9 @@ def add_parser(commands: Any) -> None:
     """Register the subcommand."""
     from ..controllers import CONTROLLERS
 
-    parser = commands.add_parser("run", help="one run of one controller on one arm")
+    parser = commands.add_parser(
+        "run", help="one run of one controller on one arm", epilog=TABLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_options(parser)
     parser.add_argument("--controller", choices=list(CONTROLLERS), default="nc",
                         help="; ".join(f"{e.name}: {e.description}" for e in CONTROLLERS.values())
@@ -56,16 +60,25 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {out}/summary.json, run.npz" + ("" if args.no_figures else ", run.png"))
     if args.html:
         export(rollout, robot, args.html, args.fps, f"{robot.name} {args.controller}")
-    return 0
+    return run_exit_status(result.summary["status"])
 
 
 def run_line(controller: str, s: dict[str, Any]) -> str:
-    """One line about a run."""
-    status = "DIVERGED: " + s["stop_reason"] if s["diverged"] else "converged"
+    """What a run did, in two lines: the verdict and errors, the move and the limits."""
+    status = s["status"] + (f": {s['stop_reason']}" if s["stop_reason"] else "")
     if not s["steps"]:
         return f"{s['robot']} {controller} ({status}): no step completed"
     settling = s["settling_time_s"]
+    move = "" if s.get("move_time_s") is None else f"move {s['move_time_s']:.2g} s, "
+    m = scalar_metrics(s)
+
+    def share(value: float | None, fmt: str = "{:.2f}") -> str:
+        return "no limit" if value is None else fmt.format(value)
+
     return (f"{s['robot']} {controller} ({status}): max final error "
             f"{max(s['final_error_rad']):.2e} rad, settling "
-            f"{'never' if settling is None else f'{settling:.2f} s'}, E_U {s['E_U']:.2e}, "
-            f"gains {s['gains']['source']}")
+            f"{'never' if settling is None else f'{settling:.2f} s'}, gains "
+            f"{s['gains']['source']}\n  {move}t_f {s['duration_s']:.3g} s; peak |U|/effort "
+            f"{share(m['peak_effort_ratio'])}, saturated {share(m['saturated_share'], '{:.1%}')}"
+            f", peak |v|/limit {share(m['peak_velocity_ratio'])}, past the range by "
+            f"{share(m['range_excursion_rad'], '{:.3g} rad')}")

@@ -23,6 +23,26 @@ if TYPE_CHECKING:
 
 
 @dataclass(frozen=True)
+class ControllerSetup:
+    """What a controller is built from.
+
+    Attributes:
+        robot: the arm (only the model-based baselines read its model).
+        design: the gains.
+        seed: seed of the neural controller's initial weights.
+        mass_scale: factor on the masses of a model-based baseline's model.
+        effort_limit: what the controller knows of its actuators' torque limits [N m]
+            (inf: none), or None for nothing.
+    """
+
+    robot: Robot
+    design: GainDesign
+    seed: int = 0
+    mass_scale: float = 1.0
+    effort_limit: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
 class ControllerEntry:
     """One controller of the registry.
 
@@ -31,45 +51,45 @@ class ControllerEntry:
         description: one line for people.
         uses_model: whether it reads the robot's model (the baselines that do).
         batchable: whether :mod:`rnc.batch` can run it (the neural law only).
-        build: ``build(robot, design, seed=..., mass_scale=...)`` makes the controller:
-            ``seed`` draws the initial weights, ``mass_scale`` scales the masses of a
-            model-based baseline's model.
+        build: makes the controller from a :class:`ControllerSetup`.
     """
 
     name: str
     description: str
     uses_model: bool
     batchable: bool
-    build: Callable[..., Controller]
+    build: Callable[[ControllerSetup], Controller]
 
 
-def _neural(robot: Robot, design: GainDesign, *, seed: int, mass_scale: float) -> Controller:
+def _neural(s: ControllerSetup) -> Controller:
     from .neural import NeuralController
 
-    return NeuralController(robot.nv, replace(design.neural, seed=seed))
+    return NeuralController(s.robot.nv, replace(s.design.neural, seed=s.seed), s.effort_limit)
 
 
-def _pd(robot: Robot, design: GainDesign, *, seed: int, mass_scale: float) -> Controller:
+def _pd(s: ControllerSetup) -> Controller:
     from .pd import PDController
 
-    return PDController(robot.nv, design.kp, design.kd)
+    return PDController(s.robot.nv, s.design.kp, s.design.kd, s.effort_limit)
 
 
-def _pdg(robot: Robot, design: GainDesign, *, seed: int, mass_scale: float) -> Controller:
+def _pdg(s: ControllerSetup) -> Controller:
     from .computed_torque import GravityCompensatedPD
 
-    return GravityCompensatedPD(robot, design.kp, design.kd, mass_scale)
+    return GravityCompensatedPD(s.robot, s.design.kp, s.design.kd, s.mass_scale,
+                                s.effort_limit)
 
 
 #: Natural frequency of computed torque when the design has no bandwidth (paper gains).
 CTC_FALLBACK_BANDWIDTH = 10.0
 
 
-def _ctc(robot: Robot, design: GainDesign, *, seed: int, mass_scale: float) -> Controller:
+def _ctc(s: ControllerSetup) -> Controller:
     from .computed_torque import ComputedTorqueController
 
-    wn = design.bandwidth if np.isfinite(design.bandwidth) else CTC_FALLBACK_BANDWIDTH
-    return ComputedTorqueController(robot, wn * wn, 2.0 * wn, mass_scale)
+    bandwidth = s.design.bandwidth
+    wn = bandwidth if np.isfinite(bandwidth) else CTC_FALLBACK_BANDWIDTH
+    return ComputedTorqueController(s.robot, wn * wn, 2.0 * wn, s.mass_scale, s.effort_limit)
 
 
 CONTROLLERS: dict[str, ControllerEntry] = {entry.name: entry for entry in (
@@ -98,7 +118,8 @@ _EXPORTS = {
     "PDController": ".pd",
 }
 
-__all__ = sorted([*_EXPORTS, "CONTROLLERS", "ControllerEntry", "get_controller"])
+__all__ = sorted([*_EXPORTS, "CONTROLLERS", "ControllerEntry", "ControllerSetup",
+                  "get_controller"])
 
 
 def __getattr__(name: str) -> Any:

@@ -12,7 +12,7 @@ import pinocchio as pin
 
 from ..exceptions import ConfigError
 from ..robot import Robot
-from .controller import Controller, Vec
+from .controller import Controller, Vec, effort_limit_vector
 from .gains import GainLike, gain_matrix
 
 
@@ -31,8 +31,10 @@ def scaled_model(robot: Robot, mass_scale: float) -> pin.Model:
 class _ModelBased(Controller):
     """The shared part: a (possibly wrong) model, its data, PD gains, the feedforward."""
 
-    def __init__(self, robot: Robot, kp: GainLike, kd: GainLike, mass_scale: float = 1.0):
+    def __init__(self, robot: Robot, kp: GainLike, kd: GainLike, mass_scale: float = 1.0,
+                 effort_limit: float | np.ndarray | None = None) -> None:
         self.dof = robot.nv
+        self.effort_limit = effort_limit_vector(effort_limit, self.dof)
         self.model = scaled_model(robot, mass_scale)
         self.data = self.model.createData()
         self.kp = gain_matrix(kp, self.dof, "kp")
@@ -53,9 +55,11 @@ class GravityCompensatedPD(_ModelBased):
         kp: position gain [N m/rad]: scalar, per joint or matrix.
         kd: velocity gain [N m s/rad].
         mass_scale: factor on every mass of the controller's model (1: exact).
+        effort_limit: the actuators' torque limits [N m], or None if unknown.
     """
 
-    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec) -> Vec:
+    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec,
+               u_applied: Vec | None) -> Vec:
         """See :meth:`Controller.torque`."""
         self._feedforward = pin.computeGeneralizedGravity(self.model, self.data, q).copy()
         return self._feedforward - self.kp @ (q - q_ref) - self.kd @ (v - v_ref)
@@ -71,9 +75,11 @@ class ComputedTorqueController(_ModelBased):
         kp: position gain [1/s^2] (it multiplies M): scalar, per joint or matrix.
         kd: velocity gain [1/s].
         mass_scale: factor on every mass of the controller's model (1: exact).
+        effort_limit: the actuators' torque limits [N m], or None if unknown.
     """
 
-    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec) -> Vec:
+    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec,
+               u_applied: Vec | None) -> Vec:
         """See :meth:`Controller.torque`."""
         a_des = a_ref - self.kp @ (q - q_ref) - self.kd @ (v - v_ref)
         self._feedforward = pin.rnea(self.model, self.data, q, v, a_ref).copy()

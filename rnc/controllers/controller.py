@@ -13,18 +13,39 @@ from ..exceptions import ConfigError
 Vec = np.ndarray
 
 
+def effort_limit_vector(limit: float | np.ndarray | None, dof: int) -> np.ndarray | None:
+    """Actuator torque limits as dof values [N m] (inf: none), or None when not known.
+
+    Raises:
+        ConfigError: wrong length, or a limit not > 0.
+    """
+    if limit is None:
+        return None
+    array = np.asarray(limit, dtype=float)
+    if array.ndim == 0:
+        array = np.full(dof, float(array))
+    if array.shape != (dof,) or not np.all(array > 0.0):
+        raise ConfigError(f"effort_limit must be {dof} values > 0 [N m] (inf: none), "
+                          f"got {limit!r}")
+    return array
+
+
 class Controller(abc.ABC):
     """A joint-torque controller called once per control period.
 
     A controller sees only what a real robot's computer sees: the time, the measured joint
-    positions and velocities, and the reference. Model-based baselines may hold a model of
-    their own; the neural controller holds none.
+    positions and velocities, the reference, and the torque its actuators applied over the
+    previous period (a drive measures it). It may know its actuators' effort limits
+    (actuator data, not a model) and then never commands beyond them. Model-based
+    baselines may hold a model of their own; the neural controller holds none.
 
     Attributes:
         dof: number of actuated joints.
+        effort_limit: the actuators' torque limits [N m] (inf: none), or None if unknown.
     """
 
     dof: int
+    effort_limit: np.ndarray | None = None
 
     def step(
         self,
@@ -34,8 +55,9 @@ class Controller(abc.ABC):
         q_ref: np.ndarray,
         v_ref: np.ndarray,
         a_ref: np.ndarray | None = None,
+        u_applied: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Compute the torque to apply now: the inputs checked, then :meth:`torque`.
+        """Compute the torque to command now: the inputs checked, then :meth:`torque`.
 
         Args:
             t: time [s].
@@ -45,19 +67,29 @@ class Controller(abc.ABC):
             v_ref: reference velocities [rad/s].
             a_ref: reference accelerations [rad/s^2] (None: zero), for controllers that
                 use them.
+            u_applied: the torque the actuators applied over the previous period [N m]
+                (None: not measured, or the first step).
 
         Returns:
-            The joint torques U [N m].
+            The joint torques U [N m], within :attr:`effort_limit` when it is known.
 
         Raises:
             ConfigError: a vector has the wrong length or a non-finite entry.
         """
-        q, v, q_ref, v_ref, a_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref,
-                                                 a_ref=a_ref)
-        return self.torque(float(t), q, v, q_ref, v_ref, a_ref)
+        if u_applied is None:
+            q, v, q_ref, v_ref, a_ref = self._inputs(q=q, v=v, q_ref=q_ref, v_ref=v_ref,
+                                                     a_ref=a_ref)
+        else:
+            q, v, q_ref, v_ref, a_ref, u_applied = self._inputs(
+                q=q, v=v, q_ref=q_ref, v_ref=v_ref, a_ref=a_ref, u_applied=u_applied)
+        u = self.torque(float(t), q, v, q_ref, v_ref, a_ref, u_applied)
+        if self.effort_limit is not None:
+            u = np.clip(u, -self.effort_limit, self.effort_limit)
+        return u
 
     @abc.abstractmethod
-    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec) -> Vec:
+    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec,
+               u_applied: Vec | None) -> Vec:
         """The controller's law, on inputs :meth:`step` has checked (float arrays of dof)."""
 
     def _inputs(self, **values: np.ndarray | None) -> list[np.ndarray]:

@@ -13,8 +13,10 @@ import numpy as np
 from .spec import SETTING_KEYS
 
 COLUMNS = ("run_id", "robot", "controller", "gains", "dt", "hidden", "noise", "payload",
-           "seed", "diverged", "stop_reason", "max_final_error_rad", "rms_error_rad",
-           "rms_error_last_second_rad", "settling_time_s", "effort_rms_N_m")
+           "seed", "status", "diverged", "stop_reason", "max_final_error_rad",
+           "max_error_last_second_rad", "rms_error_rad", "rms_error_last_second_rad",
+           "settling_time_s", "effort_rms_N_m", "peak_effort_ratio", "saturated_share",
+           "peak_velocity_ratio", "range_excursion_rad")
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
@@ -39,13 +41,19 @@ def append_rows(path: Path, rows: Iterable[dict[str, Any]]) -> None:
 
 
 def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per setting: success rate and the distribution of final error, settling, effort."""
+    """Per setting: success rate and the distribution of final error, settling, effort.
+
+    The success rate is the share of converged runs (status ``converged``); the
+    distributions are over the runs that did not diverge. Each setting also counts its
+    runs per status.
+    """
     groups: dict[tuple[str, ...], list[dict[str, Any]]] = {}
     for row in rows:
         groups.setdefault(tuple(str(row[k]) for k in SETTING_KEYS), []).append(row)
     out = []
     for key, members in sorted(groups.items()):
         ok = [r for r in members if str(r["diverged"]) in ("False", "false", "0")]
+        statuses = [_status(r) for r in members]
         errors = np.array([float(r["max_final_error_rad"]) for r in ok]) if ok else np.array([])
         settling = [float(r["settling_time_s"]) for r in ok if r["settling_time_s"] not in
                     ("", None, "None")]
@@ -59,10 +67,18 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                     "max": float(array.max())}
 
         out.append({**dict(zip(SETTING_KEYS, key, strict=True)), "runs": len(members),
-                    "success_rate": len(ok) / len(members),
+                    "success_rate": statuses.count("converged") / len(members),
+                    "statuses": {s: statuses.count(s) for s in sorted(set(statuses))},
                     "final_error_rad": stats(errors), "settling_time_s": stats(settling),
                     "effort_rms_N_m": stats(effort)})
     return out
+
+
+def _status(row: dict[str, Any]) -> str:
+    """A row's status; rows written before statuses existed say only whether they diverged."""
+    if row.get("status"):
+        return str(row["status"])
+    return "diverged" if str(row["diverged"]) in ("True", "true", "1") else "unknown"
 
 
 def plot_sweep(summary: Sequence[dict[str, Any]], rows: Sequence[dict[str, Any]]) -> Any:

@@ -41,6 +41,8 @@ class SweepSpec:
         payload_range: range of random payload masses [kg].
         random_seed: seed of the random draws.
         batch_size: members per batch.
+        reference: each run's reference from the arm's default poses: ``quintic`` (timed
+            from the limits, as ``rnc run``) or ``step``.
     """
 
     robot: str = "table1"
@@ -58,6 +60,7 @@ class SweepSpec:
     payload_range: tuple[float, float] = (0.5, 3.0)
     random_seed: int = 0
     batch_size: int = 256
+    reference: str = "quintic"
 
     def __post_init__(self) -> None:
         if self.seeds < 1 or self.batch_size < 1:
@@ -115,8 +118,8 @@ class Job:
 
 def run_id(spec: SweepSpec, setting: dict[str, Any], seed: int) -> str:
     """A stable identifier of one run (what resuming matches on)."""
-    text = json.dumps([spec.robot, spec.duration, spec.payload_link, setting, seed],
-                      sort_keys=True)
+    text = json.dumps([spec.robot, spec.duration, spec.payload_link, setting, seed,
+                       spec.reference], sort_keys=True)
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
@@ -148,12 +151,13 @@ def payload_link(spec: SweepSpec, robot: Robot) -> str:
 
 
 def run_spec(spec: SweepSpec, robot: Robot, setting: dict[str, Any], seed: int) -> RunSpec:
-    """The run of one setting and seed: the arm's default poses, a step to the target."""
+    """The run of one setting and seed: the arm's default poses, ``spec.reference``."""
     loads: tuple[LoadChange, ...] = ()
     if setting["payload"] > 0:
         loads = (LoadChange(payload_link(spec, robot), setting["payload"],
                             spec.duration / 10),)
     return RunSpec(controller=setting["controller"], gains=setting["gains"],
                    dt=setting["dt"], duration=spec.duration, noise=setting["noise"],
+                   reference=spec.reference,
                    loads=loads, seed=seed,
                    neural_overrides={"hidden": setting["hidden"]} if setting["hidden"] else {})

@@ -41,6 +41,11 @@ class NeuralConfig:
         x_dot_time_constant: the same for the estimate of X_dot [s]; 0 is the backward
             difference (X_k - X_{k-1}) / dt.
         u_dot_weight: factor beta on the U_dot estimate in the law; 1 is the paper.
+        anti_windup: the law uses the torque actually applied: e = U - U_NC with U saturated
+            at the actuators' limits (when the controller knows them), and U_dot from the
+            measured applied torques. The paper assumes U is applied as computed; on a
+            saturating move that winds U_NC up (measured: README). True is the default;
+            without saturation both are the paper's law.
     """
 
     lambda1: GainLike = 15.0
@@ -54,6 +59,7 @@ class NeuralConfig:
     u_dot_time_constant: float = 0.05
     x_dot_time_constant: float = 0.0
     u_dot_weight: float = 1.0
+    anti_windup: bool = True
 
     def __post_init__(self) -> None:
         for name in ("psi", "weight_scale"):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...exceptions import ConfigError
-from ..controller import Controller, Vec
+from ..controller import Controller, Vec, effort_limit_vector
 from .config import NeuralConfig
 from .kernel import NeuralKernel
 
@@ -19,18 +19,23 @@ class NeuralController(Controller):
     Args:
         dof: number of actuated joints d.
         config: the law's constants.
+        effort_limit: the actuators' torque limits [N m] (actuator data, not a model),
+            or None if unknown.
     """
 
-    def __init__(self, dof: int, config: NeuralConfig | None = None) -> None:
+    def __init__(self, dof: int, config: NeuralConfig | None = None,
+                 effort_limit: float | np.ndarray | None = None) -> None:
         if int(dof) != dof or dof < 1:
             raise ConfigError(f"dof must be a whole number >= 1, got {dof}")
         self.dof = int(dof)
         self.config = config or NeuralConfig()
+        self.effort_limit = effort_limit_vector(effort_limit, self.dof)
         self.reset()
 
     def reset(self) -> None:
         """Draw the initial weights again and forget the derivative estimates."""
-        self.kernel = NeuralKernel.from_configs(self.dof, self.config)
+        self.kernel = NeuralKernel.from_configs(self.dof, self.config,
+                                                effort_limit=self.effort_limit)
 
     @property
     def w1(self) -> np.ndarray:
@@ -62,6 +67,7 @@ class NeuralController(Controller):
         """V of eq. 9 at the last step (NaN before the first)."""
         return float(self.kernel.lyapunov)
 
-    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec) -> Vec:
+    def torque(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec,
+               u_applied: Vec | None) -> Vec:
         """See :meth:`Controller.torque`; ``a_ref`` is not used."""
-        return self.kernel.step(t, q, v, q_ref, v_ref)
+        return self.kernel.step(t, q, v, q_ref, v_ref, u_applied)

@@ -45,6 +45,8 @@ class NeuralKernel:
         u_dot_time_constant: U_dot low-pass constants, (...) [s].
         x_dot_time_constant: X_dot low-pass constants, (...) [s].
         u_dot_weight: beta, (...).
+        effort_limit: the actuators' torque limits, (..., d) [N m] (inf: none), or None.
+        anti_windup: the law sees the torque applied (see :class:`NeuralConfig`).
         strict: raise :class:`SingularJacobianError` when J J^T + damping I is singular;
             False gives that arm NaN torques at the next step instead, so that a batch can
             mask it out and go on.
@@ -58,7 +60,8 @@ class NeuralKernel:
     def __init__(self, w1: np.ndarray, w2: np.ndarray, *, lambda1: ArrayLike,
                  lambda2: ArrayLike, phi_gain: ArrayLike, psi: ArrayLike, damping: ArrayLike,
                  u_dot_time_constant: ArrayLike, x_dot_time_constant: ArrayLike,
-                 u_dot_weight: ArrayLike, strict: bool = True) -> None:
+                 u_dot_weight: ArrayLike, effort_limit: np.ndarray | None = None,
+                 anti_windup: bool = True, strict: bool = True) -> None:
         self.w1 = np.array(w1, dtype=float)
         self.w2 = np.array(w2, dtype=float)
         self.lambda1 = np.asarray(lambda1, dtype=float)
@@ -70,6 +73,8 @@ class NeuralKernel:
         self.tau_u = _per_arm(u_dot_time_constant)
         self.tau_x = _per_arm(x_dot_time_constant)
         self.damping = _per_arm(damping, vector=False)
+        self.effort_limit = effort_limit
+        self.anti_windup = anti_windup
         # J J^T + damping I can only be singular without damping: check only then.
         self._check_rank = strict and not np.all(np.asarray(self.damping) > 0.0)
         d = self.w2.shape[-1]
@@ -86,18 +91,27 @@ class NeuralKernel:
 
     @classmethod
     def from_configs(cls, dof: int, configs: NeuralConfig | Sequence[NeuralConfig],
-                     strict: bool = True) -> NeuralKernel:
+                     strict: bool = True, effort_limit: np.ndarray | None = None
+                     ) -> NeuralKernel:
         """The kernel of one arm (one config) or of a batch (a sequence, batch first).
 
+        Args:
+            dof: joints d.
+            configs: one arm's constants, or each member's.
+            strict: see the class.
+            effort_limit: the actuators' torque limits, (d,) or (N, d) [N m], or None.
+
         Raises:
-            ConfigError: bad gains, or a batch whose members differ in hidden size.
+            ConfigError: bad gains, or a batch whose members differ in hidden size or in
+                anti-windup.
         """
         single = isinstance(configs, NeuralConfig)
         batch: list[NeuralConfig] = [configs] if isinstance(configs, NeuralConfig) else [
             *configs]
-        hidden = {c.hidden for c in batch}
-        if len(hidden) != 1:
-            raise ConfigError(f"every member needs the same hidden size, got {sorted(hidden)}")
+        for name in ("hidden", "anti_windup"):
+            values = {getattr(c, name) for c in batch}
+            if len(values) != 1:
+                raise ConfigError(f"every member needs the same {name}, got {sorted(values)}")
         weights = [c.initial_weights(dof) for c in batch]
         fields = {
             "w1": [w[0] for w in weights], "w2": [w[1] for w in weights],
@@ -109,11 +123,15 @@ class NeuralKernel:
         }
         arrays = {name: np.array(values[0] if single else values, dtype=float)
                   for name, values in fields.items()}
-        return cls(arrays.pop("w1"), arrays.pop("w2"), strict=strict, **arrays)
+        return cls(arrays.pop("w1"), arrays.pop("w2"), strict=strict,
+                   effort_limit=effort_limit, anti_windup=batch[0].anti_windup, **arrays)
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray,
-             v_ref: np.ndarray) -> np.ndarray:
-        """One control step; returns U [N m], shaped like q.
+             v_ref: np.ndarray, u_applied: np.ndarray | None = None) -> np.ndarray:
+        """One control step; returns U [N m], shaped like q, within the effort limits.
+
+        ``u_applied`` is the torque the actuators applied over the previous period, as
+        measured (None: as this kernel commanded it).
 
         Raises:
             ConfigError: t did not increase since the previous step.
@@ -130,8 +148,20 @@ class NeuralKernel:
         u_nc, h = network_output(self.w1, self.w2, x)
         phi = q - q_ref
         u, e = control_torque(u_nc, self.lambda1, self.lambda2, phi, v - v_ref)
+        command = u if self.effort_limit is None else np.clip(
+            u, -self.effort_limit, self.effort_limit)
+        previous = self.u_prev
+        if self.anti_windup:
+            # The law sees what the actuators apply (eq. 18's e and the U_dot estimate);
+            # e is recomputed only where the command saturated, so that an unsaturated run
+            # is the paper's law to the last bit.
+            saturated = command != u
+            if saturated.any():
+                u, e = command, np.where(saturated, command - u_nc, e)
+            if u_applied is not None:
+                previous = u_applied
         if not first:
-            self.u_dot = low_pass(self.u_dot, (u - self.u_prev) / dt, dt, self.tau_u)
+            self.u_dot = low_pass(self.u_dot, (u - previous) / dt, dt, self.tau_u)
             self.x_dot = low_pass(self.x_dot, (x - self.x_prev) / dt, dt, self.tau_x)
         slope = 1.0 - h * h
         bracket = law_bracket(
@@ -143,7 +173,7 @@ class NeuralKernel:
                 "dU_NC/dW has lost rank (J J^T singular); set a damping > 0")
         self.lyapunov = lyapunov(e, phi, self.phi_gain_inv, self.lambda1)
         self.t_prev, self.u_prev, self.x_prev, self.u_nc = t, u, x, u_nc
-        return u
+        return command
 
 
 def _per_arm(value: ArrayLike, vector: bool = True) -> float | np.ndarray:
