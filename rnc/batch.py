@@ -181,28 +181,30 @@ def run_batch(
     setup_time = time.perf_counter() - start
     q, v = loop.q0.copy(), np.zeros_like(loop.q0)
     u, measured, applied = np.zeros_like(q), q, None
-    for k in range(loop.steps):
-        t = k * dt
-        loop.payloads.update(t, dt)
-        disturbance = loop.noise.row(k, loop.steps)
-        q_ref, v_ref = loop.references(t)
-        measured = q
-        u = loop.kernel.step(t, q, v, q_ref, v_ref, applied)
-        guard.check(u, "torque U", max_torque, t)
-        applied = np.where(guard.active[:, None], np.clip(u, -loop.effort, loop.effort), 0.0)
-        acceleration = loop.accelerate(q, v, applied, disturbance)
-        u_rob = (loop.payloads.rnea(q, v, acceleration) - disturbance) if compute_e_u else None
-        loop.online.add(k, q, v, q - q_ref, u, applied, guard.active, u_rob)
-        v_next = v + dt * acceleration
-        q_next = q + dt * v_next
-        guard.check(q_next, "position q", max_position, t + dt)
-        guard.check(v_next, "velocity v", max_velocity, t + dt)
-        guard.check_limits(q_next, v_next, t + dt)
-        # Stopped members keep their last finite state: nothing of theirs spreads.
-        q = np.where(guard.active[:, None], q_next, q)
-        v = np.where(guard.active[:, None], v_next, v)
-        if bar is not None and k % 256 == 0:
-            bar.update(k - bar.n)
+    # A stopped member's law may overflow; its values are masked out of everything.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for k in range(loop.steps):
+            t = k * dt
+            loop.payloads.update(t, dt)
+            disturbance = loop.noise.row(k, loop.steps)
+            q_ref, v_ref = loop.references(t)
+            measured = q
+            u = loop.kernel.step(t, q, v, q_ref, v_ref, applied)
+            guard.check(u, "torque U", max_torque, t)
+            applied = np.where(guard.active[:, None], np.clip(u, -loop.effort, loop.effort), 0.0)
+            acceleration = loop.accelerate(q, v, applied, disturbance)
+            u_rob = (loop.payloads.rnea(q, v, acceleration) - disturbance) if compute_e_u else None
+            loop.online.add(k, q, v, q - q_ref, u, applied, guard.active, u_rob)
+            v_next = v + dt * acceleration
+            q_next = q + dt * v_next
+            guard.check(q_next, "position q", max_position, t + dt)
+            guard.check(v_next, "velocity v", max_velocity, t + dt)
+            guard.check_limits(q_next, v_next, t + dt)
+            # Stopped members keep their last finite state: nothing of theirs spreads.
+            q = np.where(guard.active[:, None], q_next, q)
+            v = np.where(guard.active[:, None], v_next, v)
+            if bar is not None and k % 256 == 0:
+                bar.update(k - bar.n)
     if bar is not None:
         bar.close()
     final_error = np.abs(measured - loop.references.goal)
@@ -419,7 +421,7 @@ class _OnlineMetrics:
         past = np.maximum(np.maximum(q - self.limits.upper, self.limits.lower - q), 0.0)
         self.peaks["excursion"] = np.where(on, np.maximum(self.peaks["excursion"], past),
                                            self.peaks["excursion"])
-        self.saturated += on * (np.abs(u) > self.effort)
+        self.saturated += on * (np.abs(u) >= self.effort)
         if k >= self.last_second:
             self.sums["err2_last"] += squared
             self.sums["u_last"] += live[:, None] * applied

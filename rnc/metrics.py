@@ -130,7 +130,7 @@ def limit_report(u: np.ndarray, v: np.ndarray, q: np.ndarray, effort: np.ndarray
                 "peak_velocity_ratio": nothing, "range_excursion_rad": nothing}
     excursion = np.maximum(np.maximum(q - upper, lower - q).max(axis=0), 0.0)
     return {"peak_effort_ratio": ratio(u.max(axis=0), effort),
-            "saturated_share": np.mean(u > effort, axis=0).tolist(),
+            "saturated_share": np.mean(u >= effort, axis=0).tolist(),
             "peak_velocity_ratio": ratio(v.max(axis=0), velocity),
             "range_excursion_rad": excursion.tolist()}
 

@@ -41,10 +41,14 @@ class Scenario:
 
     def run_spec(self, *, duration: float = 10.0, dt: float = 1e-3, seed: int = 0,
                  substeps: int = 1, integrator: Integrator = "semi_implicit_euler",
-                 neural_overrides: Any = ()) -> RunSpec:
+                 neural_overrides: Any = (), effort_limit_scale: float | None = 1.0
+                 ) -> RunSpec:
         """The run of this case on the Table 1 arm, for ``duration`` [s] at period ``dt`` [s].
 
         The paper's poses, gains and law; ``neural_overrides`` changes NeuralConfig fields.
+        The arm's actuators saturate at its URDF limits (100 N m; they never bind in the
+        paper's cases with its law); ``effort_limit_scale`` None removes them, as the paper
+        assumes.
         """
         loads: tuple[LoadChange, ...] = ()
         if self.load_link is not None:
@@ -53,7 +57,7 @@ class Scenario:
         return RunSpec(controller="nc", q0=PAPER_Q0, q_ref=PAPER_QREF, reference="step",
                        duration=duration, dt=dt, substeps=substeps, integrator=integrator,
                        noise=self.noise_amplitude, loads=loads, gains="paper", seed=seed,
-                       neural_overrides=neural_overrides)
+                       neural_overrides=neural_overrides, effort_limit_scale=effort_limit_scale)
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -94,6 +98,7 @@ def run_scenario(
     seed: int = 0,
     substeps: int = 1,
     integrator: Integrator = "semi_implicit_euler",
+    effort_limit_scale: float | None = 1.0,
     progress: bool = False,
 ) -> tuple[Rollout, Plant]:
     """Run the neural controller through one paper case (:func:`rnc.runs.execute`).
@@ -108,6 +113,8 @@ def run_scenario(
         seed: run seed; the noise and the initial weights get independent seeds from it.
         substeps: physics sub-steps per control period.
         integrator: the plant's integrator.
+        effort_limit_scale: the actuators saturate at the URDF's limits times this (None:
+            never).
         progress: show a progress bar.
 
     Returns:
@@ -117,7 +124,8 @@ def run_scenario(
         scenario = get_scenario(scenario)
     spec = scenario.run_spec(duration=duration, dt=dt, seed=seed, substeps=substeps,
                              integrator=integrator,
-                             neural_overrides=neural_overrides(neural or NeuralConfig()))
+                             neural_overrides=neural_overrides(neural or NeuralConfig()),
+                             effort_limit_scale=effort_limit_scale)
     result = execute(robot or load_robot("table1"), spec, progress=progress,
                      label=scenario.name)
     return result.rollout, result.plant

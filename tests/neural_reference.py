@@ -67,7 +67,7 @@ class ReferenceController(Controller):
     def lyapunov(self):
         return self.value
 
-    def torque(self, t, q, v, q_ref, v_ref, a_ref):
+    def torque(self, t, q, v, q_ref, v_ref, a_ref, u_applied):
         c, n, m = self.config, 2 * self.dof, self.config.hidden
         x = np.concatenate([q, v])
         if self.t_prev is not None:

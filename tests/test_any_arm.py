@@ -83,7 +83,7 @@ def test_neural_controller_converges_with_defaults(arm, noisy):
 
 
 def test_quintic_tracking_is_reported(arm):
-    result = execute(arm, RunSpec(reference="quintic", duration=4.0))
+    result = execute(arm, RunSpec(reference="quintic", move_time=2.0, duration=4.0))
     assert not result.rollout.diverged
     rms = np.asarray(result.summary["rms_error_rad"])
     assert np.all(np.isfinite(rms)) and rms.max() < 0.05

@@ -22,8 +22,10 @@ def specs():
         small.run_spec(duration=DURATION, seed=0),
         hard.run_spec(duration=DURATION, seed=1),
         replace(load.run_spec(duration=DURATION, seed=2), noise=0.0),
-        # The literal law diverges (see test_paper_scenarios): it must not spread.
-        small.run_spec(duration=DURATION, seed=3, neural_overrides=literal),
+        # The literal law diverges on unsaturated actuators (see test_paper_scenarios): it
+        # must not spread.
+        small.run_spec(duration=DURATION, seed=3, neural_overrides=literal,
+                       effort_limit_scale=None),
     ]
 
 
@@ -53,7 +55,7 @@ def test_batch_equals_single_runs_and_masks_a_diverging_member():
 def test_batch_needs_one_hidden_size():
     members = [BatchMember(PAPER_Q0, PAPER_QREF, NeuralConfig(hidden=1)),
                BatchMember(PAPER_Q0, PAPER_QREF, NeuralConfig(hidden=2))]
-    with pytest.raises(ConfigError, match="same hidden size"):
+    with pytest.raises(ConfigError, match="same hidden"):
         run_batch(load_robot("table1"), members, duration=0.01)
 
 
@@ -62,10 +64,14 @@ def test_batch_refuses_what_it_cannot_run():
     spec = SCENARIOS["small_noise"].run_spec(duration=0.01)
     with pytest.raises(ConfigError, match="cannot run in a batch"):
         execute_batch(robot, [replace(spec, controller="pd")])
-    with pytest.raises(ConfigError, match="same dt and duration"):
+    with pytest.raises(ConfigError, match="same dt"):
         execute_batch(robot, [spec, replace(spec, dt=2e-3)])
-    with pytest.raises(ConfigError, match="step references"):
+    with pytest.raises(ConfigError, match="same duration"):
+        execute_batch(robot, [spec, replace(spec, duration=0.02)])
+    with pytest.raises(ConfigError, match="step and quintic references"):
         execute_batch(robot, [replace(spec, integrator="rk4")])
+    with pytest.raises(ConfigError, match="step and quintic references"):
+        execute_batch(robot, [replace(spec, reference="sine")])
 
 
 def test_literal_overrides_are_the_literal_config():

@@ -14,8 +14,10 @@ FIELDS = ("diverged", "final_error_rad", "rms_error_last_second_rad", "settling_
 
 def test_paper_writes_summary_npz_and_figures(tmp_path, capsys):
     out = tmp_path / "paper"
-    assert main(["paper", "--out", str(out), "--duration", "1.5", "--quiet"]) == 0
+    # 1.5 s is too short to settle (about 3 s): every case is not_converged, exit 3.
+    assert main(["paper", "--out", str(out), "--duration", "1.5", "--quiet"]) == 3
     summary = json.loads((out / "summary.json").read_text())
+    assert {s["status"] for s in summary["scenarios"].values()} == {"not_converged"}
     assert set(summary["scenarios"]) == {"small_noise", "load_change", "hard_noise"}
     for name, scenario in summary["scenarios"].items():
         for field in FIELDS:
@@ -36,7 +38,7 @@ def test_paper_options_reach_the_controller(tmp_path):
     out = tmp_path / "p"
     assert main(["paper", "--out", str(out), "--duration", "0.2", "--quiet", "--no-figures",
                  "--scenarios", "small_noise", "--lambda2", "40,50,60", "--hidden", "2",
-                 "--literal"]) == 0
+                 "--literal"]) == 3
     config = json.loads((out / "summary.json").read_text())["config"]["neural"]
     assert config["lambda2"] == [40.0, 50.0, 60.0]
     assert config["hidden"] == 2
@@ -67,9 +69,10 @@ def test_robots_lists_the_catalog(capsys):
 
 def test_run_writes_summary_npz_and_figure(tmp_path):
     out = tmp_path / "run"
-    assert main(["run", "--robot", "double_pendulum", "--duration", "1", "--out", str(out),
-                 "--quiet", "--reference", "quintic", "--move-time", "0.5"]) == 0
+    assert main(["run", "--robot", "double_pendulum", "--out", str(out), "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "converged" and summary["reference"] == "quintic"
+    assert summary["duration_s"] == pytest.approx(summary["move_time_s"] + 8.0)
     for field in (*FIELDS, "robot", "controller", "gains", "torque_comparison"):
         assert field in summary, field
     assert summary["robot"] == "double_pendulum" and summary["controller"] == "nc"
@@ -86,8 +89,9 @@ def test_run_urdf_with_locks_and_paper_gains(tmp_path):
     assert main(["run", "--urdf", str(TABLE1_URDF), "--lock-joints", "joint1=0.3",
                  "--gains", "paper", "--controller", "pdg", "--duration", "0.5",
                  "--qref=-1.0,0.5", "--load", "link3:2.0:0.1", "--out", str(out),
-                 "--quiet", "--no-figures"]) == 0
+                 "--quiet", "--no-figures"]) == 3
     summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "not_converged"  # 0.5 s: the last second is the whole run
     assert summary["joints"] == ["joint2", "joint3"]
     assert summary["locked_joints"] == {"joint1": 0.3}
     assert summary["gains"]["source"] == "paper"
@@ -166,9 +170,11 @@ def test_sigterm_midway_leaves_partial_results(tmp_path):
 def test_diverged_run_writes_a_summary_saying_so(tmp_path):
     out = tmp_path / "diverged"
     assert main(["run", "--robot", "table1", "--gains", "paper", "--duration", "2",
-                 "--out", str(out), "--quiet", "--no-figures", "--dt", "0.02"]) == 0
+                 "--reference", "step", "--out", str(out), "--quiet", "--no-figures", "--dt",
+                 "0.02", "--effort-limits", "none"]) == 3
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["diverged"] is True and summary["partial"] is True
+    assert summary["diverged"] is True and summary["status"] == "diverged"
+    assert summary["partial"] is False
     assert "at t =" in summary["stop_reason"]
     assert Rollout.load(out / "run.npz").diverged
 

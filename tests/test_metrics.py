@@ -3,46 +3,84 @@
 import numpy as np
 import pytest
 
-from rnc.metrics import increases, rms, settling_time, torque_error_eu, window_mask
+from rnc.metrics import (
+    SETTLING_BAND,
+    SETTLING_FLOOR,
+    STATUSES,
+    increases,
+    limit_report,
+    rms,
+    settling_band,
+    settling_time,
+    torque_error_eu,
+    verdict,
+    window_mask,
+)
 
 T = np.arange(8) * 0.5  # 0.0, 0.5, ..., 3.5 s
 
 
 def test_settling_time_is_the_sample_after_the_last_exit():
-    # Band 2 %: joint 1 starts at 1.0 (limit 0.02), joint 2 at -2.0 (limit 0.04, sign ignored).
+    # Band 2 % of each joint's move: joint 1 moves 1.0 (limit 0.02), joint 2 moves 2.0
+    # (limit 0.04, sign ignored).
+    move = np.array([1.0, 2.0])
     error = np.array([[1.0, -2.0], [0.5, 1.0], [0.03, 0.1], [0.01, 0.05],
                       [0.021, 0.01], [0.0, 0.039], [0.019, -0.04], [0.0, 0.0]])
     # Last sample outside: row 4 (joint 1: 0.021 > 0.02); row 6 sits on the limit (inside).
-    assert settling_time(T, error) == 2.5
+    assert settling_time(T, error, move) == 2.5
     # Band 3 %: limits 0.03, 0.06; row 2 (0.1 > 0.06) is the last outside, 0.03 is not > 0.03.
-    assert settling_time(T, error, band=0.03) == 1.5
-    assert settling_time(T + 10.0, error) == 12.5  # an instant of t, not an index
+    assert settling_time(T, error, move, band=0.03) == 1.5
+    assert settling_time(T + 10.0, error, move) == 12.5  # an instant of t, not an index
 
 
-def test_settling_time_joint_on_target_gets_the_band_of_the_largest_initial_error():
-    # Joint 2 starts on target; later it moves by 0.015. With its own (zero) initial error
-    # it would never settle; with joint 1's band 0.02 x 1.0 it is inside.
-    error = np.array([[1.0, 0.0], [0.3, 0.015], [0.01, 0.015], [0.0, 0.015]])
-    assert settling_time(T[:4], error) == 1.0
-    # 0.025 > 0.02: outside the borrowed band at the end, so no settling.
-    error[-1, 1] = 0.025
-    assert settling_time(T[:4], error) is None
-    # Below 1e-9 counts as on target too: the band stays joint 1's.
-    error = np.array([[1.0, 5e-10], [0.01, 0.015]])
-    assert settling_time(T[:2], error) == 0.5
+def test_settling_band_is_a_share_of_the_move_with_a_floor():
+    np.testing.assert_array_equal(settling_band([1.0, -0.5, 0.0, 0.01]),
+                                  [0.02, 0.01, 1e-3, 1e-3])
+    assert SETTLING_BAND == 0.02 and SETTLING_FLOOR == 1e-3
+    # A smooth move starts on target (initial error 0): its band comes from the move, so a
+    # 5e-7 rad final error settles (the initial-error band of before never did).
+    error = np.array([[0.0, 0.0], [0.05, 0.02], [0.004, 0.001], [5e-7, 5e-7]])
+    assert settling_time(T[:4], error, [0.5, 0.5]) == 1.0
+    # A joint that does not move gets the floor: 0.0015 > 1e-3 is outside at the end.
+    error[-1, 1] = 0.0015
+    assert settling_time(T[:4], error, [0.5, 0.0]) is None
+    assert settling_time(T[:4], error, [0.5, 0.1]) == 1.0  # 2 % of 0.1 = 0.002
 
 
 def test_settling_time_outside_at_the_end_is_none_and_never_outside_is_t0():
     error = np.array([[1.0], [0.01], [0.01], [0.5]])
-    assert settling_time(T[:4], error) is None
-    # The first sample sits at its own initial error, outside any band below 1: with a band
-    # of 1 it is inside, and so is every later sample no larger than the initial error.
-    inside = np.array([[1.0, -1.0], [0.9, 0.0], [-1.0, 0.5]])
-    assert settling_time(T[1:4], inside, band=1.0) == 0.5  # t[0] of this series
-    assert settling_time(T[1:4], inside, band=0.95) is None  # row 2 (1.0 > 0.95) at the end
-    # A series on target throughout (every initial error 0) is never outside.
-    assert settling_time(T[2:5], np.zeros((3, 2))) == 1.0
-    assert settling_time(np.array([]), np.zeros((0, 2))) is None
+    assert settling_time(T[:4], error, [1.0]) is None
+    inside = np.array([[0.01, -0.01], [0.009, 0.0], [-0.01, 0.005]])
+    assert settling_time(T[1:4], inside, [1.0, 1.0], band=0.01) == 0.5  # t[0] of this series
+    assert settling_time(T[1:4], inside, [1.0, 1.0], band=0.0095) is None
+    assert settling_time(np.array([]), np.zeros((0, 2)), [1.0, 1.0]) is None
+
+
+def test_verdict_and_its_order():
+    ok = dict(interrupted=False, diverged=False, limit_stop=False)
+    assert verdict(**ok, max_error_last_second=0.009) == "converged"
+    assert verdict(**ok, max_error_last_second=0.01) == "not_converged"  # below, not at
+    assert verdict(**ok, max_error_last_second=0.05, tolerance=0.1) == "converged"
+    assert verdict(**{**ok, "limit_stop": True}, max_error_last_second=0.0) == "limit_stop"
+    assert verdict(**{**ok, "diverged": True, "limit_stop": True},
+                   max_error_last_second=0.0) == "diverged"
+    assert verdict(**{**ok, "interrupted": True, "diverged": True},
+                   max_error_last_second=0.0) == "interrupted"
+    assert set(STATUSES) == {"converged", "not_converged", "diverged", "limit_stop",
+                             "interrupted"}
+
+
+def test_limit_report_by_hand():
+    u = np.array([[10.0, -1.0], [-20.0, 2.0], [20.0, 0.5]])
+    v = np.array([[1.0, 0.0], [-3.0, 0.2], [0.5, 0.1]])
+    q = np.array([[0.0, 0.0], [1.2, -0.1], [0.9, 0.0]])
+    report = limit_report(u, v, q, effort=np.array([20.0, np.inf]),
+                          velocity=np.array([2.0, np.inf]), lower=np.array([-1.0, -np.inf]),
+                          upper=np.array([1.0, np.inf]))
+    assert report["peak_effort_ratio"] == [1.0, None]
+    assert report["saturated_share"] == [pytest.approx(2 / 3), 0.0]  # at the limit counts
+    assert report["peak_velocity_ratio"] == [1.5, None]
+    assert report["range_excursion_rad"] == [pytest.approx(0.2), 0.0]
 
 
 def test_increases_counts_rises_and_skips_nan_pairs():

@@ -66,16 +66,29 @@ def test_same_seed_same_run_bit_for_bit():
 
 @pytest.mark.parametrize("seed", range(4))
 def test_literal_discretisation_diverges(seed):
-    """Measured: the literal backward difference of U_dot diverges within 2 s at 1 kHz."""
+    """Measured: on the paper's ideal actuators (no saturation) the literal backward
+    difference of U_dot diverges within 2 s at 1 kHz."""
     rollout, _ = run_scenario("small_noise", neural=NeuralConfig.literal(), duration=2.0,
-                              seed=seed)
-    assert rollout.diverged
+                              seed=seed, effort_limit_scale=None)
+    assert rollout.diverged and rollout.status == "diverged"
     assert rollout.duration < 2.0
     assert rollout.stop_reason
 
 
+@pytest.mark.parametrize("seed", [0, 2])
+def test_literal_discretisation_fails_on_saturating_actuators(seed):
+    """With the arm's 100 N m actuators the literal law saturates them and still fails:
+    seed 0 diverges (2.87 s), seed 2 is still far from the target at 5 s (measured)."""
+    rollout, _ = run_scenario("small_noise", neural=NeuralConfig.literal(), duration=5.0,
+                              seed=seed)
+    assert rollout.status in ("diverged", "not_converged")
+    assert max(rollout.limits()["saturated_share"]) > 0.0
+    assert np.abs(rollout.u).max() <= 100.0
+
+
 def test_diverged_run_keeps_its_log():
-    rollout, _ = run_scenario("small_noise", neural=NeuralConfig.literal(), duration=2.0, seed=1)
+    rollout, _ = run_scenario("small_noise", neural=NeuralConfig.literal(), duration=2.0, seed=1,
+                              effort_limit_scale=None)
     assert rollout.diverged and len(rollout.t) > 1
     assert np.all(np.isfinite(rollout.u)) and np.all(np.isfinite(rollout.q))
     assert rollout.summary()["diverged"] is True

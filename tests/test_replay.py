@@ -124,8 +124,9 @@ def test_cli_keeps_outputs_when_the_export_fails(tmp_path, monkeypatch, capsys):
 
 def test_replay_command_from_saved_run(tmp_path, capsys):
     out = tmp_path / "run"
+    # 0.3 s does not settle (exit 3): the replay shows what there is all the same.
     assert main(["run", "--robot", "double_pendulum", "--duration", "0.3", "--out", str(out),
-                 "--quiet", "--no-figures"]) == 0
+                 "--quiet", "--no-figures"]) == 3
     assert main(["replay", str(out / "run.npz"), "--html", str(tmp_path / "r.html"),
                  "--fps", "10"]) == 0
     assert "MB" in capsys.readouterr().out
@@ -188,7 +189,8 @@ def _still_rollout(robot, duration=10.0, dt=1e-3):
     steps = round(duration / dt) + 1
     q = np.tile(robot.neutral(), (steps, 1))
     zeros = np.zeros_like(q)
-    return Rollout(t=np.arange(steps) * dt, q=q, v=zeros, a=zeros, u=zeros, u_nc=zeros,
+    return Rollout(t=np.arange(steps) * dt, q=q, v=zeros, a=zeros, u=zeros, u_applied=zeros,
+                   u_nc=zeros,
                    disturbance=zeros, lyapunov=np.zeros(steps), q_ref=q, v_ref=zeros,
                    a_ref=zeros, u_rob=zeros, tau_ref=zeros,
                    joint_names=tuple(robot.joint_names), dt=dt, robot=robot.description())

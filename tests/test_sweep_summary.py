@@ -15,16 +15,23 @@ RUNS_A = [(False, 0.010, 1.2, 3.0),
           (False, 0.030, None, 4.0),       # never settled: no settling time
           (True, float("inf"), None, 99.0),  # diverged: left out of every statistic
           (False, 0.020, 2.0, 5.0),
-          (False, 0.050, 1.0, 6.0)]
+          (False, 0.050, 1.0, 6.0)]        # not converged (0.05 rad over the last second)
 RUNS_B = [(True, float("nan"), None, 1e6), (True, 12.0, 0.5, 7.0)]
+
+
+def _status(diverged, error):
+    return "diverged" if diverged else "converged" if error < 0.04 else "not_converged"
 
 
 def _row(setting, seed, diverged, error, settling, effort):
     values = {"run_id": f"{setting['noise']}-{seed}", "robot": "table1", **setting,
-              "seed": seed, "diverged": diverged, "stop_reason": "diverged" if diverged else "",
-              "max_final_error_rad": error, "rms_error_rad": 0.1,
-              "rms_error_last_second_rad": 0.01, "settling_time_s": settling,
-              "effort_rms_N_m": effort}
+              "seed": seed, "status": _status(diverged, error), "diverged": diverged,
+              "stop_reason": "diverged" if diverged else "",
+              "max_final_error_rad": error, "max_error_last_second_rad": error,
+              "rms_error_rad": 0.1, "rms_error_last_second_rad": 0.01,
+              "settling_time_s": settling, "effort_rms_N_m": effort,
+              "peak_effort_ratio": 0.5, "saturated_share": 0.0, "peak_velocity_ratio": 0.4,
+              "range_excursion_rad": 0.0}
     assert set(values) == set(COLUMNS)
     # What csv.DictWriter writes and csv.DictReader gives back: str(), "" for None.
     return {k: "" if values[k] is None else str(values[k]) for k in COLUMNS}
@@ -45,7 +52,9 @@ def test_summary_per_setting_by_hand():
     out = _by_noise(summarise(_rows()))
     a, b = out["1.0"], out["5.0"]
     assert {k: a[k] for k in SETTING_KEYS} == {k: str(v) for k, v in SETTING_A.items()}
-    assert a["runs"] == 5 and a["success_rate"] == pytest.approx(4 / 5)
+    # Success counts converged runs: 3 of 5 (one diverged, one did not converge).
+    assert a["runs"] == 5 and a["success_rate"] == pytest.approx(3 / 5)
+    assert a["statuses"] == {"converged": 3, "diverged": 1, "not_converged": 1}
     # Final errors of the 4 runs that did not diverge, sorted: 0.01, 0.02, 0.03, 0.05.
     # Median (0.02 + 0.03) / 2; p90 at rank 0.9 x 3 = 2.7: 0.03 + 0.7 x (0.05 - 0.03).
     assert a["final_error_rad"] == pytest.approx({"median": 0.025, "p90": 0.044, "max": 0.05},
@@ -57,7 +66,7 @@ def test_summary_per_setting_by_hand():
     assert a["effort_rms_N_m"] == pytest.approx({"median": 4.5, "p90": 5.7, "max": 6.0},
                                                 rel=1e-12)
     # Every run of B diverged: no statistics at all, even where values were logged.
-    assert b["runs"] == 2 and b["success_rate"] == 0.0
+    assert b["runs"] == 2 and b["success_rate"] == 0.0 and b["statuses"] == {"diverged": 2}
     assert b["final_error_rad"] is None
     assert b["settling_time_s"] is None
     assert b["effort_rms_N_m"] is None
@@ -99,6 +108,7 @@ def test_rows_through_a_real_csv_file(tmp_path):
             for seed, (diverged, error, settling, effort) in enumerate(runs):
                 writer.writerow({"run_id": f"{setting['noise']}-{seed}", "robot": "table1",
                                  **setting, "seed": seed, "diverged": diverged,
+                                 "status": _status(diverged, error),
                                  "stop_reason": None, "max_final_error_rad": error,
                                  "rms_error_rad": 0.1, "rms_error_last_second_rad": 0.01,
                                  "settling_time_s": settling, "effort_rms_N_m": effort})
