@@ -39,17 +39,25 @@ class Comparison:
         return rows
 
     def table(self) -> str:
-        """The rows as text."""
-        lines = [f"{'controller':10s} {'diverged':8s} {'max final err':>13s} {'settling':>9s} "
-                 f"{'RMS err':>9s} {'effort':>9s} {'E_U':>9s} {'FF-RNEA':>9s}"]
+        """The rows as text, with each run's status and how close it came to the limits."""
+        def share(value: float | None) -> str:
+            return "-" if value is None else f"{value:.2f}"
+
+        lines = [f"{'controller':10s} {'status':13s} {'max final err':>13s} {'settling':>9s} "
+                 f"{'RMS err':>9s} {'effort':>9s} {'FF-RNEA':>9s} {'U/limit':>7s} "
+                 f"{'sat.':>6s} {'v/limit':>7s}"]
         for row in self.rows():
             settling = row["settling_time_s"]
+            saturated = row["saturated_share"]
             lines.append(
-                f"{row['controller']:10s} {row['diverged']!s:8s} "
+                f"{row['controller']:10s} {row['status']:13s} "
                 f"{row['max_final_error_rad']:13.2e} "
                 f"{'never' if settling is None else f'{settling:.2f}':>9s} "
-                f"{row['rms_error_rad']:9.2e} {row['effort_rms_N_m']:9.3g} {row['E_U']:9.2e} "
-                f"{row['feedforward_vs_rnea_ref_rms_N_m']:9.3g}")
+                f"{row['rms_error_rad']:9.2e} {row['effort_rms_N_m']:9.3g} "
+                f"{row['feedforward_vs_rnea_ref_rms_N_m']:9.3g} "
+                f"{share(row['peak_effort_ratio']):>7s} "
+                f"{'-' if saturated is None else f'{saturated:.1%}':>6s} "
+                f"{share(row['peak_velocity_ratio']):>7s}")
         return "\n".join(lines)
 
     def save(self, out: str | Path, *, figure_title: str | None = None) -> list[str]:

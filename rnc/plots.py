@@ -2,61 +2,193 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .rollout import Rollout
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 #: Most points drawn per line: more are invisible at figure resolution and slow to draw.
 MAX_POINTS = 2500
+
+#: Up to this many joints a panel draws physical units with each joint's limits as lines;
+#: beyond it, one normalised axis (value / limit) keeps the curves readable.
+MAX_JOINTS_IN_UNITS = 3
+
+#: Long thin dashes, told apart from U_NC's ``--``.
+_LIMIT_STYLE: dict[str, Any] = {"linestyle": (0, (7, 4)), "linewidth": 0.9, "alpha": 0.75}
+_SATURATION_STYLE: dict[str, Any] = {"color": "red", "alpha": 0.2, "linewidth": 0, "zorder": 0}
 
 
 def _every(n: int) -> slice:
     return slice(None, None, max(1, -(-n // MAX_POINTS)))
 
 
-def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
-    """The analogue of the paper's Figs. 5-7, plus V(t).
+def _has_limit(limit: np.ndarray) -> np.ndarray:
+    """Per joint, whether ``limit`` is a real limit (finite and > 0)."""
+    limit = np.asarray(limit, dtype=float)
+    return np.isfinite(limit) & (limit > 0)
 
-    Panels: joint angles with the reference; torques U (solid), U_NC (dashed) and the
-    model's torque along the reference RNEA(q_ref, v_ref, a_ref) (dotted); the gap
-    U_NC - RNEA(ref) per joint; the Lyapunov value V of eq. 9 on a log scale.
+
+def _saturated_spans(t: np.ndarray, u: np.ndarray, effort: np.ndarray
+                     ) -> list[tuple[float, float]]:
+    """Time spans in which some joint's |U| reached its effort limit, [start, end] [s].
+
+    Computed on every step (not the thinned series), so one saturated step is not lost. A
+    span runs from its first saturated step to the next step (the torque holds for a
+    period), or to the last step; spans closer than a 1/MAX_POINTS of the run, invisible
+    apart at figure resolution, are merged.
+    """
+    finite = _has_limit(effort)
+    if len(t) == 0 or not finite.any():
+        return []
+    saturated = np.any(np.abs(u[:, finite]) >= np.asarray(effort)[finite], axis=1)
+    edges = np.diff(saturated.astype(np.int8), prepend=0, append=0)
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    last = len(t) - 1
+    merge = (t[-1] - t[0]) / MAX_POINTS
+    spans: list[tuple[float, float]] = []
+    for start, stop in zip(starts.tolist(), stops.tolist(), strict=True):
+        begin, end = float(t[start]), float(t[min(stop, last)])
+        if spans and begin - spans[-1][1] <= merge:
+            spans[-1] = (spans[-1][0], end)
+        else:
+            spans.append((begin, end))
+    return spans
+
+
+def _shade(ax: Axes, spans: list[tuple[float, float]], **style: Any) -> None:
+    for begin, end in spans:
+        ax.axvspan(begin, end, gid="saturation", **{**_SATURATION_STYLE, **style})
+
+
+def _normalised(values: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                 np.ndarray]:
+    """``values`` over each joint's limit, or over its peak |value| where it has none.
+
+    Returns the normalised values, which joints have a limit, and the peaks |value|.
+    """
+    finite = _has_limit(limit)
+    peak = np.abs(values).max(axis=0) if len(values) else np.zeros(values.shape[1])
+    scale = np.where(finite, limit, np.where(peak > 0, peak, 1.0))
+    return values / scale, finite, peak
+
+
+def _draw_normalised(ax: Axes, t: np.ndarray, values: np.ndarray, limit: np.ndarray,
+                     names: tuple[str, ...], unit: str) -> bool:
+    """One line per joint of ``values`` / limit; dashed at +/-1; True if any joint has one."""
+    scaled, finite, peak = _normalised(values, limit)
+    for j, name in enumerate(names):
+        label = name if finite[j] else f"{name} (/ peak {peak[j]:.3g} {unit}: no limit)"
+        ax.plot(t, scaled[:, j], color=f"C{j}", linewidth=0.9,
+                linestyle="-" if finite[j] else "-.", label=label)
+    if finite.any():
+        for y in (-1.0, 1.0):
+            ax.axhline(y, color="k", gid="limit", **_LIMIT_STYLE)
+    return bool(finite.any())
+
+
+def _draw_limit_lines(ax: Axes, limit: np.ndarray) -> bool:
+    """Dashed +/- limit per joint, in the joint's colour; True if any joint has a limit."""
+    finite = _has_limit(limit)
+    for j in np.flatnonzero(finite):
+        for y in (-limit[j], limit[j]):
+            ax.axhline(float(y), color=f"C{j}", gid="limit", **_LIMIT_STYLE)
+    return bool(finite.any())
+
+
+def _outside_legend(ax: Axes, title: str | None = None) -> None:
+    ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize="x-small",
+              title=title, title_fontsize="x-small", frameon=False, borderaxespad=0.0)
+
+
+def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
+    """The analogue of the paper's Figs. 5-7, plus the actuator limits and V(t).
+
+    Panels, top to bottom:
+
+    - joint angles with the reference (dotted);
+    - torques. Up to :data:`MAX_JOINTS_IN_UNITS` joints: U (solid), U_NC (dashed) and the
+      model's torque along the reference RNEA(q_ref, v_ref, a_ref) (dotted) in N m, with
+      each joint's effort limit as long thin dashes at +/- limit in its colour (only where
+      it has one). More joints: the commanded U_i / effort_i of each joint on one axis,
+      dashed at +/-1 (the actuators apply U clipped there), one legend entry per joint;
+    - velocities v, by the same rule: in rad/s with +/- velocity limits, or v_i / limit_i;
+    - the gap U_NC - RNEA(ref) per joint;
+    - the Lyapunov value V of eq. 9 on a log scale.
+
+    On the normalised axes a joint without a finite limit is divided by its own peak |U|
+    (or |v|) instead, drawn dash-dotted, and its legend entry says so and gives the peak;
+    it therefore reaches +/-1 at its peak, which is not a limit. Time spans in which any
+    joint's commanded |U| reached its effort limit (as counted by
+    :meth:`Rollout.limits`) are shaded light red on the torque panel; they are found on
+    every step, before long series are thinned to :data:`MAX_POINTS` for drawing.
     """
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9.0, 11.0))
-    fig.subplots_adjust(left=0.1, right=0.97, top=0.95, bottom=0.05, hspace=0.12)
-    ax_q, ax_u, ax_gap, ax_v = fig.subplots(4, 1, sharex=True)
-    colors = [f"C{i}" for i in range(len(rollout.joint_names))]
+    names = rollout.joint_names
+    many = len(names) > MAX_JOINTS_IN_UNITS
+    fig = Figure(figsize=(10.5 if many else 9.0, 13.5))
+    fig.subplots_adjust(left=0.09, right=0.78 if many else 0.97, top=0.955, bottom=0.045,
+                        hspace=0.12)
+    ax_q, ax_u, ax_vel, ax_gap, ax_v = fig.subplots(
+        5, 1, sharex=True, gridspec_kw={"height_ratios": [1.0, 1.3, 1.0, 1.0, 0.8]})
+    colors = [f"C{i}" for i in range(len(names))]
     rows = _every(len(rollout.t))
     t = rollout.t[rows]
-    for j, (name, color) in enumerate(zip(rollout.joint_names, colors, strict=True)):
+    for j, (name, color) in enumerate(zip(names, colors, strict=True)):
         ax_q.plot(t, rollout.q[rows, j], color=color, label=f"{name}")
         ax_q.plot(t, rollout.q_ref[rows, j], color=color, linestyle=":", linewidth=1.0)
-        ax_u.plot(t, rollout.u[rows, j], color=color, linewidth=0.8, label=f"U {name}")
-        ax_u.plot(t, rollout.u_nc[rows, j], color=color, linestyle="--", linewidth=1.2,
-                  label=f"U_NC {name}")
-        ax_u.plot(t, rollout.tau_ref[rows, j], color=color, linestyle=":", linewidth=1.5,
-                  label=f"RNEA(ref) {name}")
+        if not many:
+            ax_u.plot(t, rollout.u[rows, j], color=color, linewidth=0.8, label=f"U {name}")
+            ax_u.plot(t, rollout.u_nc[rows, j], color=color, linestyle="--", linewidth=1.2,
+                      label=f"U_NC {name}")
+            ax_u.plot(t, rollout.tau_ref[rows, j], color=color, linestyle=":",
+                      linewidth=1.5, label=f"RNEA(ref) {name}")
+            ax_vel.plot(t, rollout.v[rows, j], color=color, linewidth=0.9, label=name)
         ax_gap.plot(t, rollout.u_nc[rows, j] - rollout.tau_ref[rows, j], color=color,
                     linewidth=0.8, label=name)
+    spans = _saturated_spans(rollout.t, rollout.u, rollout.effort_limit)
+    _shade(ax_u, spans)
+    shaded = "; red: |U| >= limit" if spans else ""
     ax_q.set_ylabel("joint angle [rad]")
-    ax_q.legend(loc="upper right", fontsize="small", title="dotted: reference",
-                title_fontsize="small")
-    ax_u.set_ylabel("torque [N m]")
-    ax_u.legend(loc="upper right", fontsize="x-small", ncol=3)
     ax_gap.set_ylabel("U_NC - RNEA(ref) [N m]")
-    ax_gap.legend(loc="upper right", fontsize="x-small", ncol=2)
+    if many:
+        _outside_legend(ax_q, "dotted: reference")
+        limited = _draw_normalised(ax_u, t, rollout.u[rows], rollout.effort_limit, names,
+                                   "N m")
+        ax_u.set_ylabel("torque / effort limit")
+        _outside_legend(ax_u, "U / effort" + (", dashed: +/-1" if limited else "")
+                        + shaded.replace("; ", "\n"))
+        limited = _draw_normalised(ax_vel, t, rollout.v[rows], rollout.velocity_limit,
+                                   names, "rad/s")
+        ax_vel.set_ylabel("velocity / velocity limit")
+        _outside_legend(ax_vel, "v / limit" + (", dashed: +/-1" if limited else ""))
+        _outside_legend(ax_gap)
+    else:
+        ax_q.legend(loc="upper right", fontsize="small", title="dotted: reference",
+                    title_fontsize="small")
+        limited = _draw_limit_lines(ax_u, rollout.effort_limit)
+        ax_u.set_ylabel("torque [N m]")
+        ax_u.legend(loc="upper right", fontsize="x-small", ncol=3,
+                    title=("long dashes: +/- effort limit" + shaded) if limited else None,
+                    title_fontsize="x-small")
+        limited = _draw_limit_lines(ax_vel, rollout.velocity_limit)
+        ax_vel.set_ylabel("velocity [rad/s]")
+        ax_vel.legend(loc="upper right", fontsize="x-small", ncol=len(names),
+                      title="long dashes: +/- velocity limit" if limited else None,
+                      title_fontsize="x-small")
+        ax_gap.legend(loc="upper right", fontsize="x-small", ncol=2)
     lyapunov = rollout.lyapunov[rows]
     lyapunov = np.where(lyapunov > 0, lyapunov, np.nan)
     ax_v.semilogy(t, lyapunov, color="k", linewidth=0.8)
     ax_v.set_ylabel("Lyapunov V (eq. 9)")
     ax_v.set_xlabel("time [s]")
-    for ax in (ax_q, ax_u, ax_gap, ax_v):
+    for ax in (ax_q, ax_u, ax_vel, ax_gap, ax_v):
         ax.grid(True, alpha=0.3)
     status = "diverged: " + (rollout.stop_reason or "") if rollout.diverged else ""
     fig.suptitle(" ".join(part for part in (title, status) if part))
@@ -64,27 +196,53 @@ def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
 
 
 def plot_comparison(rollouts: dict[str, Rollout], title: str = "") -> Figure:
-    """Controllers overlaid: tracking-error norm (log), torque norm, and U_NC - RNEA(ref)."""
+    """Controllers overlaid: tracking-error norm (log), torque norm, and U_NC - RNEA(ref).
+
+    When some rollout's arm has effort limits, a panel below the torque norm shows, per
+    controller, the largest |U_i| / effort_i over the joints that have a finite limit
+    (joints without one are left out), dashed at 1, with the spans in which that
+    controller saturated a joint shaded in its colour.
+    """
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9.0, 8.0))
+    limited = [name for name, rollout in rollouts.items()
+               if _has_limit(rollout.effort_limit).any()]
+    fig = Figure(figsize=(9.0, 10.5 if limited else 8.0))
     fig.subplots_adjust(left=0.1, right=0.97, top=0.94, bottom=0.07, hspace=0.12)
-    ax_e, ax_u, ax_gap = fig.subplots(3, 1, sharex=True)
-    for name, rollout in rollouts.items():
+    axes = fig.subplots(4 if limited else 3, 1, sharex=True)
+    ax_e, ax_u, ax_gap = axes[0], axes[1], axes[-1]
+    for k, (name, rollout) in enumerate(rollouts.items()):
+        color = f"C{k}"
         rows = _every(len(rollout.t))
         t = rollout.t[rows]
         error = np.linalg.norm(rollout.error[rows], axis=1)
-        ax_e.semilogy(t, np.where(error > 0, error, np.nan), label=name, linewidth=1.0)
-        ax_u.plot(t, np.linalg.norm(rollout.u[rows], axis=1), label=name, linewidth=0.8)
+        ax_e.semilogy(t, np.where(error > 0, error, np.nan), label=name, linewidth=1.0,
+                      color=color)
+        ax_u.plot(t, np.linalg.norm(rollout.u[rows], axis=1), label=name, linewidth=0.8,
+                  color=color)
         gap = np.linalg.norm(rollout.u_nc[rows] - rollout.tau_ref[rows], axis=1)
-        ax_gap.semilogy(t, np.where(gap > 0, gap, np.nan), label=name, linewidth=0.8)
+        ax_gap.semilogy(t, np.where(gap > 0, gap, np.nan), label=name, linewidth=0.8,
+                        color=color)
+        if name in limited:
+            finite = _has_limit(rollout.effort_limit)
+            ratio = np.abs(rollout.u[rows][:, finite]) / rollout.effort_limit[finite]
+            axes[2].plot(t, ratio.max(axis=1), label=name, linewidth=0.8, color=color)
+            _shade(axes[2], _saturated_spans(rollout.t, rollout.u, rollout.effort_limit),
+                   color=color, alpha=0.15)
     ax_e.set_ylabel("|q - q_ref| [rad]")
     ax_u.set_ylabel("|U| [N m]")
     ax_gap.set_ylabel("|feedforward - RNEA(ref)| [N m]")
     ax_gap.set_xlabel("time [s]")
-    for ax in (ax_e, ax_u, ax_gap):
+    if limited:
+        axes[2].axhline(1.0, color="k", gid="limit", **_LIMIT_STYLE)
+        axes[2].set_ylabel("max_i |U_i| / effort_i")
+    for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize="small")
+    if limited:
+        axes[2].legend(loc="upper right", fontsize="small",
+                       title="dashed: effort limit; shaded: saturated",
+                       title_fontsize="x-small")
     fig.suptitle(title)
     return fig
 

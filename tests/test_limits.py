@@ -1,0 +1,167 @@
+"""Real arms have limits: saturating actuators, anti-windup, moves and gains that fit them."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from rnc.catalog import TABLE1_URDF, load_robot
+from rnc.cli import main
+from rnc.controllers.pd import PDController
+from rnc.plant import Plant, PlantConfig
+from rnc.references import StepReference
+from rnc.robot import Robot
+from rnc.runs import RunSpec, execute, execute_batch
+from rnc.simulation import SimulationConfig, simulate
+from rnc.sweep import SweepSpec, run_sweep, summarise
+
+
+@pytest.fixture(scope="module")
+def tight_arm(tmp_path_factory):
+    """A user's 3-joint arm with tight limits: 30 / 30 / 10 N m, 3 rad/s."""
+    text = TABLE1_URDF.read_text().replace('name="table1_arm"', 'name="tight_arm"')
+    for effort in ("30.0", "30.0", "10.0"):
+        text = text.replace('effort="100.0" velocity="10.0"',
+                            f'effort="{effort}" velocity="3.0"', 1)
+    path = tmp_path_factory.mktemp("tight") / "tight_arm.urdf"
+    path.write_text(text)
+    return Robot.from_urdf(path)
+
+
+def test_plant_applies_the_command_saturated(table1):
+    plant = Plant(table1, PlantConfig(dt=1e-3))
+    plant.step(np.array([250.0, -30.0, -180.0]))
+    np.testing.assert_array_equal(plant.last_applied, [100.0, -30.0, -100.0])
+    half = Plant(table1, PlantConfig(dt=1e-3, effort_limit_scale=0.5))
+    half.step(np.array([250.0, -30.0, -180.0]))
+    np.testing.assert_array_equal(half.last_applied, [50.0, -30.0, -50.0])
+    free = Plant(table1, PlantConfig(dt=1e-3, effort_limit_scale=None))
+    free.step(np.array([250.0, -30.0, -180.0]))
+    np.testing.assert_array_equal(free.last_applied, [250.0, -30.0, -180.0])
+    # The applied torque is what moves the arm: the same as commanding the limit.
+    limit = Plant(table1, PlantConfig(dt=1e-3))
+    limit.step(np.array([100.0, -30.0, -100.0]))
+    np.testing.assert_array_equal(plant.v, limit.v)
+
+
+def test_log_holds_the_commanded_and_the_applied_torque(table1):
+    """A controller that does not know its limits commands past them; the plant clips."""
+    q0 = np.array([np.pi / 2, 0.0, 0.0])
+    rollout = simulate(Plant(table1, q0=q0), PDController(3, 400.0, 40.0),
+                       StepReference((0.0, -np.pi / 2, np.pi / 4)),
+                       SimulationConfig(duration=0.2))
+    assert np.abs(rollout.u).max() > 500.0  # 400 N m/rad x 1.57 rad
+    assert np.abs(rollout.u_applied).max() == 100.0
+    np.testing.assert_array_equal(rollout.u_applied, np.clip(rollout.u, -100.0, 100.0))
+    # U_Rob (eq. 2's torque for the simulated motion) is the applied torque, not the command.
+    np.testing.assert_allclose(rollout.u_rob, rollout.u_applied, atol=1e-9)
+    assert rollout.limits()["saturated_share"][0] > 0.0
+
+
+def _overshoot(rollout):
+    move = rollout.q_ref[-1] - rollout.q[0]
+    past = (rollout.q - rollout.q_ref[-1]) * np.sign(move)
+    return float(np.max(past.max(axis=0) / np.abs(move)))
+
+
+def test_anti_windup_on_a_saturating_move():
+    """The paper's step and gains on 15 N m actuators (0.15 x the URDF's): with the applied
+    torque in the law the arm converges, U_NC stays near the limit and nothing overshoots;
+    without, U_NC winds up by four orders of magnitude and the arm overshoots by several
+    moves (measured: 21 N m vs 2e5 N m, overshoot 0 vs 7.4 moves)."""
+    robot = load_robot("table1")
+    spec = RunSpec(reference="step", gains="paper", duration=5.0, effort_limit_scale=0.15)
+    runs = {aw: execute(robot, replace(spec, neural_overrides={"anti_windup": aw})).rollout
+            for aw in (True, False)}
+    with_aw, without = runs[True], runs[False]
+    assert max(with_aw.limits()["saturated_share"]) > 0.02  # the move does saturate
+    assert with_aw.status == "converged" and with_aw.final_error().max() < 1e-3
+    assert np.abs(with_aw.u_nc).max() < 2 * 15.0
+    assert np.abs(without.u_nc).max() > 100 * np.abs(with_aw.u_nc).max()
+    # The stated margin: below 5 % of the move with anti-windup, above one move without.
+    assert _overshoot(with_aw) < 0.05 and _overshoot(without) > 1.0
+    assert without.status != "converged"
+
+
+@pytest.mark.parametrize("name", ["table1", "ur5", "panda", "tight"])
+def test_default_run_stays_inside_the_limits(name, tight_arm):
+    robot = tight_arm if name == "tight" else load_robot(name)
+    result = execute(robot, RunSpec())
+    s = result.summary
+    limits = s["limits"]
+    assert s["status"] == "converged", s["stop_reason"]
+    assert max(s["final_error_rad"]) < 1e-3
+    assert all(r is None or r <= 1.0 for r in limits["peak_effort_ratio"])
+    assert max(limits["saturated_share"]) <= 0.01  # at most briefly
+    assert all(r is None or r <= 1.0 for r in limits["peak_velocity_ratio"])
+    assert max(limits["range_excursion_rad"]) == 0.0
+    assert s["gains"]["fits_limits"] is True
+    assert s["settling_time_s"] is not None and s["settling_after_move_s"] is not None
+    assert s["duration_s"] == pytest.approx(s["move_time_s"] + 8.0)
+
+
+def test_design_predicts_the_peak_torque_of_the_move():
+    """The design's expected peak |U| (linearised loop, identified G) against the run's."""
+    result = execute(load_robot("ur5"), RunSpec())
+    expected = np.array(result.summary["gains"]["expected_peak_torque_N_m"])
+    measured = np.abs(result.rollout.u).max(axis=0)
+    big = measured > 10.0  # the joints that carry load
+    np.testing.assert_allclose(expected[big], measured[big], rtol=0.1)
+
+
+def test_move_time_comes_from_the_limits(tight_arm):
+    """Half the velocity limit at the quintic's peak speed, or 30 % of the torque for M a."""
+    fast = execute(tight_arm, RunSpec(q0=(0.0, 0.0, 0.0), q_ref=(0.0, 0.0, 3.0),
+                                      duration=2.0)).summary
+    # Joint 3 alone moves 3 rad: 1.875 x 3 / (0.5 x 3 rad/s) = 3.75 -> 3.8 s, if torque allows.
+    assert fast["move_time_s"] == pytest.approx(3.8)
+    assert max(fast["limits"]["peak_velocity_ratio"]) < 0.6
+
+
+def test_status_and_exit_codes(tmp_path, capsys, tight_arm):
+    urdf = str(tight_arm.urdf_path)
+    assert main(["run", "--urdf", urdf, "--out", str(tmp_path / "ok"), "--quiet",
+                 "--no-figures"]) == 0
+    assert "converged" in capsys.readouterr().out
+    # A protective stop at the velocity limit: a step with unsaturated actuators.
+    assert main(["run", "--urdf", urdf, "--out", str(tmp_path / "stop"), "--quiet",
+                 "--no-figures", "--reference", "step", "--effort-limits", "none",
+                 "--gains", "model", "--on-limit", "stop", "--duration", "1"]) == 3
+    summary = json.loads((tmp_path / "stop" / "summary.json").read_text())
+    assert summary["status"] == "limit_stop" and "limit" in summary["stop_reason"]
+    capsys.readouterr()
+    # Outside the joint range: refused before any work, unless insisted on.
+    assert main(["run", "--robot", "ur5", "--qref=-10,0,0,0,0,0", "--out",
+                 str(tmp_path / "no"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: q_ref of shoulder_pan_joint is -10 rad, outside its range")
+    assert not (tmp_path / "no").exists()
+    assert main(["run", "--robot", "ur5", "--qref=-7,0,0,0,0,0", "--allow-outside-limits",
+                 "--duration", "0.2", "--out", str(tmp_path / "yes"), "--quiet",
+                 "--no-figures"]) == 3
+
+
+def test_sweep_success_counts_converged_runs(tmp_path):
+    """One setting converges, one diverges (dt = 20 ms): success 100 % and 0 %."""
+    spec = SweepSpec(robot="table1", seeds=2, duration=10.0, noise=(0.0,), gains=("paper",),
+                     dt=(1e-3, 0.02), reference="step")
+    rows = run_sweep(spec, tmp_path)
+    by_dt = {s["dt"]: s for s in summarise(rows)}
+    assert by_dt["0.001"]["success_rate"] == 1.0
+    assert by_dt["0.02"]["success_rate"] == 0.0
+    assert set(by_dt["0.02"]["statuses"]) <= {"diverged", "not_converged"}
+
+
+def test_batch_saturates_like_a_single_run():
+    robot = load_robot("table1")
+    spec = RunSpec(reference="step", gains="paper", duration=3.0, effort_limit_scale=0.15)
+    quintic = RunSpec(gains="paper", duration=3.0)
+    batch = execute_batch(robot, [spec, quintic])
+    for b, one in enumerate((spec, quintic)):
+        single = execute(robot, one)
+        np.testing.assert_allclose(batch.final_q[b], single.rollout.q[-1], atol=1e-9)
+        assert batch.status[b] == single.summary["status"]
+        for key, values in single.summary["limits"].items():
+            np.testing.assert_allclose(np.array(batch.limits[b][key], dtype=float),
+                                       np.array(values, dtype=float), atol=2e-3)

@@ -1,0 +1,198 @@
+"""Figures show the actuator and joint limits: checked on the artists, not on pixels."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+
+from rnc.plots import MAX_POINTS, plot_comparison, plot_paper, plot_rollout
+from rnc.rollout import Rollout
+
+DT = 0.01
+
+
+def make_rollout(effort, velocity, saturate=None, steps=200, names=None):
+    """A hand-made run: smooth torques well inside the limits, except joint ``saturate[0]``
+    held at its effort limit over steps ``saturate[1]:saturate[2]``."""
+    effort, velocity = np.asarray(effort, float), np.asarray(velocity, float)
+    d = len(effort)
+    t = np.arange(steps) * DT
+    phase = np.arange(d)[None, :]
+    scale_u = np.where(np.isfinite(effort), 0.5 * effort, 7.0)
+    scale_v = np.where(np.isfinite(velocity), 0.5 * velocity, 1.5)
+    u = scale_u * np.sin(2.0 * t[:, None] + phase)
+    if saturate is not None:
+        joint, start, stop = saturate
+        u[start:stop, joint] = effort[joint]
+    v = scale_v * np.cos(3.0 * t[:, None] + phase)
+    q = 0.1 * np.sin(t[:, None] + phase)
+    zeros = np.zeros((steps, d))
+    return Rollout(t=t, q=q, v=v, a=zeros, u=u, u_applied=np.clip(u, -effort, effort),
+                   u_nc=0.9 * u, disturbance=zeros, lyapunov=np.exp(-t), q_ref=0.0 * q,
+                   v_ref=zeros, a_ref=zeros, u_rob=u, tau_ref=0.8 * u,
+                   joint_names=tuple(names or (f"j{i + 1}" for i in range(d))), dt=DT,
+                   effort_limit=effort, velocity_limit=velocity,
+                   lower_limit=np.full(d, -np.inf), upper_limit=np.full(d, np.inf))
+
+
+@pytest.fixture
+def arm3():
+    # j1 saturates over steps 50..79 (t = 0.50..0.79 s); j3 has no limits.
+    return make_rollout([10.0, 5.0, np.inf], [2.0, 3.0, np.inf], saturate=(0, 50, 80))
+
+
+@pytest.fixture
+def arm7():
+    # j4 saturates over steps 120..149 (t = 1.20..1.49 s); j7 has no limits.
+    effort = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, np.inf]
+    velocity = [2.2, 2.2, 2.2, 2.2, 2.6, 2.6, np.inf]
+    return make_rollout(effort, velocity, saturate=(3, 120, 150))
+
+
+def axis(fig, ylabel):
+    found = [ax for ax in fig.axes if ax.get_ylabel() == ylabel]
+    assert len(found) == 1, [ax.get_ylabel() for ax in fig.axes]
+    return found[0]
+
+
+def limit_lines(ax):
+    return [line for line in ax.get_lines() if line.get_gid() == "limit"]
+
+
+def data_lines(ax):
+    return [line for line in ax.get_lines() if line.get_gid() != "limit"]
+
+
+def spans(ax):
+    return sorted((p.get_x(), p.get_x() + p.get_width()) for p in ax.patches
+                  if p.get_gid() == "saturation")
+
+
+def colour(line):
+    from matplotlib.colors import to_hex
+
+    return to_hex(line.get_color())
+
+
+def test_effort_limits_are_dashed_lines_in_the_joint_colour(arm3):
+    ax = axis(plot_rollout(arm3), "torque [N m]")
+    lines = limit_lines(ax)
+    found = sorted((round(line.get_ydata()[0], 9), colour(line)) for line in lines)
+    from matplotlib.colors import to_hex
+
+    expected = sorted([(-10.0, to_hex("C0")), (10.0, to_hex("C0")),
+                       (-5.0, to_hex("C1")), (5.0, to_hex("C1"))])
+    assert found == expected  # none for j3, whose limit is inf
+    for line in lines:
+        assert line.get_linestyle() == "--"
+        assert np.ptp(line.get_ydata()) == 0.0  # horizontal
+    # The original torque curves are still there: U, U_NC and RNEA(ref) per joint.
+    assert len(data_lines(ax)) == 9
+    np.testing.assert_allclose(data_lines(ax)[0].get_ydata(), arm3.u[:, 0])
+
+
+def test_saturated_interval_is_shaded(arm3):
+    ax = axis(plot_rollout(arm3), "torque [N m]")
+    (begin, end), = spans(ax)
+    # Steps 50..79 saturated; the span holds until the next step (t = 0.80 s).
+    assert begin == pytest.approx(0.50)
+    assert end == pytest.approx(0.80)
+    patch = next(p for p in ax.patches if p.get_gid() == "saturation")
+    assert patch.get_alpha() == pytest.approx(0.2)
+
+
+def test_no_saturation_no_shading():
+    fig = plot_rollout(make_rollout([10.0, 5.0], [2.0, 3.0]))
+    assert spans(axis(fig, "torque [N m]")) == []
+    # Nor without limits at all, where there are no limit lines either.
+    fig = plot_rollout(make_rollout([np.inf, np.inf], [np.inf, np.inf]))
+    ax = axis(fig, "torque [N m]")
+    assert spans(ax) == [] and limit_lines(ax) == []
+
+
+def test_shading_sees_one_saturated_step_of_a_thinned_series():
+    steps = 4 * MAX_POINTS
+    rollout = make_rollout([10.0, 5.0], [2.0, 3.0], saturate=(1, 5001, 5002), steps=steps)
+    ax = axis(plot_rollout(rollout), "torque [N m]")
+    assert all(len(line.get_xdata()) <= MAX_POINTS for line in data_lines(ax))
+    (begin, end), = spans(ax)
+    assert begin == pytest.approx(5001 * DT) and end == pytest.approx(5002 * DT)
+
+
+def test_velocity_panel_with_its_limits(arm3):
+    ax = axis(plot_rollout(arm3), "velocity [rad/s]")
+    curves = data_lines(ax)
+    assert len(curves) == 3
+    for j, line in enumerate(curves):
+        np.testing.assert_allclose(line.get_ydata(), arm3.v[:, j])
+    found = sorted(round(line.get_ydata()[0], 9) for line in limit_lines(ax))
+    assert found == [-3.0, -2.0, 2.0, 3.0]
+    assert all(line.get_linestyle() == "--" for line in limit_lines(ax))
+
+
+def test_seven_joints_share_a_normalised_torque_axis(arm7):
+    ax = axis(plot_rollout(arm7), "torque / effort limit")
+    curves = data_lines(ax)
+    assert len(curves) == 7  # U only: not 21 curves
+    effort = arm7.effort_limit
+    for j in range(6):
+        np.testing.assert_allclose(curves[j].get_ydata(), arm7.u[:, j] / effort[j])
+    assert np.max(np.abs(curves[3].get_ydata())) == pytest.approx(1.0)  # saturated
+    assert np.max(np.abs(curves[0].get_ydata())) < 0.6
+    # j7 has no limit: divided by its peak |U|, and the legend says so.
+    peak = np.abs(arm7.u[:, 6]).max()
+    np.testing.assert_allclose(curves[6].get_ydata(), arm7.u[:, 6] / peak)
+    assert sorted(round(line.get_ydata()[0], 9) for line in limit_lines(ax)) == [-1.0, 1.0]
+    assert all(line.get_linestyle() == "--" for line in limit_lines(ax))
+    texts = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert len(texts) <= 7
+    assert "peak" in texts[6] and "no limit" in texts[6]
+    assert all("peak" not in text for text in texts[:6])
+    (begin, end), = spans(ax)
+    assert begin == pytest.approx(1.20) and end == pytest.approx(1.50)
+
+
+def test_seven_joints_normalised_velocity_axis(arm7):
+    ax = axis(plot_rollout(arm7), "velocity / velocity limit")
+    curves = data_lines(ax)
+    assert len(curves) == 7
+    for j in range(6):
+        np.testing.assert_allclose(curves[j].get_ydata(), arm7.v[:, j] / arm7.velocity_limit[j])
+    assert len(ax.get_legend().get_texts()) <= 7
+    assert sorted(round(line.get_ydata()[0], 9) for line in limit_lines(ax)) == [-1.0, 1.0]
+
+
+def test_other_panels_are_kept(arm3, arm7):
+    for rollout in (arm3, arm7):
+        labels = [ax.get_ylabel() for ax in plot_rollout(rollout, "title").axes]
+        assert "joint angle [rad]" in labels
+        assert "U_NC - RNEA(ref) [N m]" in labels
+        assert "Lyapunov V (eq. 9)" in labels
+        assert len(labels) == 5
+
+
+def test_comparison_shows_the_effort_ratio(arm3):
+    calm = make_rollout([10.0, 5.0, np.inf], [2.0, 3.0, np.inf])
+    fig = plot_comparison({"saturating": arm3, "calm": calm})
+    ax = axis(fig, "max_i |U_i| / effort_i")
+    saturating, other = data_lines(ax)
+    assert np.max(saturating.get_ydata()) == pytest.approx(1.0)
+    assert np.max(other.get_ydata()) < 0.6
+    assert [line.get_ydata()[0] for line in limit_lines(ax)] == [1.0]
+    (begin, end), = spans(ax)  # only the saturating controller's
+    assert begin == pytest.approx(0.50) and end == pytest.approx(0.80)
+    # Without any effort limit the panel is left out.
+    free = make_rollout([np.inf] * 2, [np.inf] * 2)
+    assert len(plot_comparison({"a": free, "b": free}).axes) == 3
+
+
+def test_figures_draw(tmp_path, arm3, arm7):
+    figures = {"rollout3": plot_rollout(arm3, "3 joints"),
+               "rollout7": plot_rollout(arm7, "7 joints"),
+               "comparison": plot_comparison({"a": arm3, "b": make_rollout(
+                   [10.0, 5.0, np.inf], [2.0, 3.0, np.inf])}, "comparison"),
+               "paper": plot_paper({"a": arm3, "b": arm3})}
+    for name, fig in figures.items():
+        path = tmp_path / f"{name}.png"
+        fig.savefig(path, dpi=60)
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
