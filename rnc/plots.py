@@ -19,8 +19,10 @@ MAX_POINTS = 2500
 #: beyond it, one normalised axis (value / limit) keeps the curves readable.
 MAX_JOINTS_IN_UNITS = 3
 
-#: Long thin dashes, told apart from U_NC's ``--``.
-_LIMIT_STYLE: dict[str, Any] = {"linestyle": (0, (7, 4)), "linewidth": 0.9, "alpha": 0.75}
+#: Limits: long thin dashes (dash, gap in line widths), told apart from U_NC's ``--``.
+_LIMIT_DASH = (7.0, 4.0)
+_LIMIT_STYLE: dict[str, Any] = {"linestyle": (0, _LIMIT_DASH), "linewidth": 0.9,
+                                "alpha": 0.75}
 _SATURATION_STYLE: dict[str, Any] = {"color": "red", "alpha": 0.2, "linewidth": 0, "zorder": 0}
 
 
@@ -83,7 +85,7 @@ def _draw_normalised(ax: Axes, t: np.ndarray, values: np.ndarray, limit: np.ndar
     """One line per joint of ``values`` / limit; dashed at +/-1; True if any joint has one."""
     scaled, finite, peak = _normalised(values, limit)
     for j, name in enumerate(names):
-        label = name if finite[j] else f"{name} (/ peak {peak[j]:.3g} {unit}: no limit)"
+        label = name if finite[j] else f"{name}\n(no limit: / peak {peak[j]:.3g} {unit})"
         ax.plot(t, scaled[:, j], color=f"C{j}", linewidth=0.9,
                 linestyle="-" if finite[j] else "-.", label=label)
     if finite.any():
@@ -93,11 +95,28 @@ def _draw_normalised(ax: Axes, t: np.ndarray, values: np.ndarray, limit: np.ndar
 
 
 def _draw_limit_lines(ax: Axes, limit: np.ndarray) -> bool:
-    """Dashed +/- limit per joint, in the joint's colour; True if any joint has a limit."""
+    """Dashed +/- limit per joint, in the joint's colour; True if any joint has a limit.
+
+    Joints that share a limit share its line, their dashes interleaved (one colour after
+    the other), so that no colour hides the others.
+    """
     finite = _has_limit(limit)
-    for j in np.flatnonzero(finite):
-        for y in (-limit[j], limit[j]):
-            ax.axhline(float(y), color=f"C{j}", gid="limit", **_LIMIT_STYLE)
+    groups: list[list[int]] = []
+    for j in np.flatnonzero(finite).tolist():
+        group = next((g for g in groups if np.isclose(limit[g[0]], limit[j])), None)
+        if group is None:
+            groups.append([j])
+        else:
+            group.append(j)
+    dash, gap = _LIMIT_DASH
+    for group in groups:
+        period = len(group) * (dash + gap)
+        for i, j in enumerate(group):
+            style = {**_LIMIT_STYLE,
+                     "linestyle": ((period - i * (dash + gap)) % period,
+                                   (dash, period - dash))}
+            for y in (-limit[j], limit[j]):
+                ax.axhline(float(y), color=f"C{j}", gid="limit", **style)
     return bool(finite.any())
 
 
@@ -132,9 +151,8 @@ def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
 
     names = rollout.joint_names
     many = len(names) > MAX_JOINTS_IN_UNITS
-    fig = Figure(figsize=(10.5 if many else 9.0, 13.5))
-    fig.subplots_adjust(left=0.09, right=0.78 if many else 0.97, top=0.955, bottom=0.045,
-                        hspace=0.12)
+    fig = Figure(figsize=(10.5, 13.5))
+    fig.subplots_adjust(left=0.08, right=0.8, top=0.955, bottom=0.045, hspace=0.12)
     ax_q, ax_u, ax_vel, ax_gap, ax_v = fig.subplots(
         5, 1, sharex=True, gridspec_kw={"height_ratios": [1.0, 1.3, 1.0, 1.0, 0.8]})
     colors = [f"C{i}" for i in range(len(names))]
@@ -154,35 +172,28 @@ def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
                     linewidth=0.8, label=name)
     spans = _saturated_spans(rollout.t, rollout.u, rollout.effort_limit)
     _shade(ax_u, spans)
-    shaded = "; red: |U| >= limit" if spans else ""
+    shaded = "\nred: |U| >= limit" if spans else ""
     ax_q.set_ylabel("joint angle [rad]")
-    ax_gap.set_ylabel("U_NC - RNEA(ref) [N m]")
+    _outside_legend(ax_q, "dotted: reference")
     if many:
-        _outside_legend(ax_q, "dotted: reference")
         limited = _draw_normalised(ax_u, t, rollout.u[rows], rollout.effort_limit, names,
                                    "N m")
         ax_u.set_ylabel("torque / effort limit")
-        _outside_legend(ax_u, "U / effort" + (", dashed: +/-1" if limited else "")
-                        + shaded.replace("; ", "\n"))
+        _outside_legend(ax_u, "U / effort limit" + ("\ndashed: +/-1" if limited else "")
+                        + shaded)
         limited = _draw_normalised(ax_vel, t, rollout.v[rows], rollout.velocity_limit,
                                    names, "rad/s")
         ax_vel.set_ylabel("velocity / velocity limit")
-        _outside_legend(ax_vel, "v / limit" + (", dashed: +/-1" if limited else ""))
-        _outside_legend(ax_gap)
+        _outside_legend(ax_vel, "v / velocity limit" + ("\ndashed: +/-1" if limited else ""))
     else:
-        ax_q.legend(loc="upper right", fontsize="small", title="dotted: reference",
-                    title_fontsize="small")
         limited = _draw_limit_lines(ax_u, rollout.effort_limit)
         ax_u.set_ylabel("torque [N m]")
-        ax_u.legend(loc="upper right", fontsize="x-small", ncol=3,
-                    title=("long dashes: +/- effort limit" + shaded) if limited else None,
-                    title_fontsize="x-small")
+        _outside_legend(ax_u, ("long dashes:\n+/- effort limit" + shaded) if limited else None)
         limited = _draw_limit_lines(ax_vel, rollout.velocity_limit)
         ax_vel.set_ylabel("velocity [rad/s]")
-        ax_vel.legend(loc="upper right", fontsize="x-small", ncol=len(names),
-                      title="long dashes: +/- velocity limit" if limited else None,
-                      title_fontsize="x-small")
-        ax_gap.legend(loc="upper right", fontsize="x-small", ncol=2)
+        _outside_legend(ax_vel, "long dashes:\n+/- velocity limit" if limited else None)
+    ax_gap.set_ylabel("U_NC - RNEA(ref) [N m]")
+    _outside_legend(ax_gap)
     lyapunov = rollout.lyapunov[rows]
     lyapunov = np.where(lyapunov > 0, lyapunov, np.nan)
     ax_v.semilogy(t, lyapunov, color="k", linewidth=0.8)
@@ -240,7 +251,9 @@ def plot_comparison(rollouts: dict[str, Rollout], title: str = "") -> Figure:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize="small")
     if limited:
-        axes[2].legend(loc="upper right", fontsize="small",
+        axes[2].set_ylim(bottom=0.0)
+        # Curves and the limit line sit near the top: let the legend find the free corner.
+        axes[2].legend(loc="best", fontsize="small", framealpha=0.7,
                        title="dashed: effort limit; shaded: saturated",
                        title_fontsize="x-small")
     fig.suptitle(title)
