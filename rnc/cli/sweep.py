@@ -25,6 +25,8 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--duration", type=float, help="t_f of each run [s] (default: 10)")
     for name, kind, text in GRIDS:
         parser.add_argument(f"--{name}", type=kind, nargs="+", help=f"grid of {text}")
+    parser.add_argument("--reference", choices=["quintic", "step"],
+                        help="each run's reference (default: quintic, timed from the limits)")
     parser.add_argument("--random-draws", type=int, help="extra random settings")
     parser.add_argument("--batch-size", type=int, help="members per batch (default: 256)")
     parser.add_argument("--out", type=Path, required=True, help="output folder (resumed if "
@@ -42,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
     from .. import sweep
 
     overrides = {name: getattr(args, name) for name in (
-        "robot", "seeds", "duration", "random_draws", "batch_size", *(g[0] for g in GRIDS))}
+        "robot", "seeds", "duration", "random_draws", "batch_size", "reference",
+        *(g[0] for g in GRIDS))}
     overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()
                  if v is not None}
     spec = (sweep.SweepSpec.from_toml(args.config, **overrides) if args.config
