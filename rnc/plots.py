@@ -122,7 +122,8 @@ def _draw_limit_lines(ax: Axes, limit: np.ndarray) -> bool:
 
 def _outside_legend(ax: Axes, title: str | None = None) -> None:
     ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize="x-small",
-              title=title, title_fontsize="x-small", frameon=False, borderaxespad=0.0)
+              title=title, title_fontsize="x-small", frameon=False, borderaxespad=0.0,
+              alignment="left")
 
 
 def plot_rollout(rollout: Rollout, title: str = "") -> Figure:

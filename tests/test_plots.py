@@ -91,6 +91,16 @@ def test_effort_limits_are_dashed_lines_in_the_joint_colour(arm3):
     np.testing.assert_allclose(data_lines(ax)[0].get_ydata(), arm3.u[:, 0])
 
 
+def test_shared_limits_interleave_their_colours():
+    rollout = make_rollout([50.0, 50.0, 50.0], [np.inf] * 3)
+    lines = [line for line in limit_lines(axis(plot_rollout(rollout), "torque [N m]"))
+             if line.get_ydata()[0] == 50.0]
+    assert len({colour(line) for line in lines}) == 3
+    # Same dash period, three different offsets: every colour shows.
+    offsets = {line._unscaled_dash_pattern[0] for line in lines}
+    assert len(offsets) == 3
+
+
 def test_saturated_interval_is_shaded(arm3):
     ax = axis(plot_rollout(arm3), "torque [N m]")
     (begin, end), = spans(ax)
