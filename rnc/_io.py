@@ -16,7 +16,8 @@ def write_atomic(path: str | Path, write: Callable[[IO[bytes]], object]) -> Path
     """Write a file through a temporary file in the same folder, then rename it into place.
 
     A reader never sees a half-written file, and an interrupted write leaves the previous
-    version (or nothing) behind.
+    version (or nothing) behind. The rename replaces a symbolic link at ``path`` instead of
+    writing through it, and the file gets the permissions the user's umask gives.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -26,11 +27,18 @@ def write_atomic(path: str | Path, write: Callable[[IO[bytes]], object]) -> Path
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def jsonable(value: Any) -> Any:

@@ -12,10 +12,11 @@ import importlib.metadata
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from .exceptions import RobotDataNotFoundError, lookup
+from .exceptions import RobotDataNotFoundError, RunFileError, lookup
 from .robot import STANDARD_GRAVITY, Robot
 
 ERD_DISTRIBUTION = "example-robot-data"
@@ -141,6 +142,34 @@ REFUSED = {
     "so100": "a link and a joint are both named 'gripper', so Pinocchio's buildReducedModel "
              "cannot lock the gripper",
 }
+
+
+def robot_from_description(description: Any, package_dirs: Sequence[str | Path] = ()
+                           ) -> Robot:
+    """Load the robot a saved run names (``Robot.description()``), trusting none of it.
+
+    A run file can be crafted, so its description goes through the same gate as any URDF,
+    and its package folders are not used: a catalog arm (its name and its URDF) loads from
+    the catalog, anything else with only ``package_dirs`` (the caller's) besides the URDF's
+    own folder.
+
+    Raises:
+        RunFileError: the description is not one rnc writes.
+        InvalidUrdfError, UrdfNotFoundError: the URDF it names does not pass the gate.
+    """
+    if not (isinstance(description, Mapping) and isinstance(description.get("name"), str)
+            and isinstance(description.get("urdf"), str)
+            and isinstance(description.get("locked_joints", {}), Mapping)):
+        raise RunFileError(f"the run's robot description is not one rnc writes: "
+                           f"{str(description)[:200]!r}")
+    locks = {str(k): float(v) for k, v in description.get("locked_joints", {}).items()}
+    name, urdf = description["name"], Path(description["urdf"])
+    entry = ROBOTS.get(name)
+    if entry is not None and urdf.exists() and urdf.resolve() == entry.urdf_path().resolve():
+        return entry.load(locks)
+    robot = Robot.from_urdf(urdf, package_dirs=package_dirs, lock_joints=locks)
+    robot.name = name
+    return robot
 
 
 def robot_names() -> list[str]:

@@ -13,7 +13,9 @@ and the animation holds only per-frame transforms.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
+from html import escape
 from pathlib import Path
 from typing import Any
 
@@ -118,7 +120,8 @@ class _SceneWindow:
             if node.animation is not None:
                 commands.append(create_command(node.animation))
         mainminjs = (Path(VIEWER_ROOT) / "main.min.js").read_text()
-        return PAGE.format(title=title, mainminjs=mainminjs, commands="".join(commands))
+        return PAGE.format(title=escape(title), mainminjs=mainminjs,
+                           commands="".join(commands))
 
     def get_image(self) -> None:  # pinocchio probes for it; a page has no image
         raise ReplayError("a static replay cannot capture images")
@@ -144,20 +147,25 @@ def export_html(
     ghost: bool = True,
     end_effector_path: bool = True,
     title: str = "rnc replay",
+    package_dirs: Sequence[str | Path] = (),
 ) -> ReplayInfo:
     """Write one self-contained HTML page that animates ``rollout``.
 
     Args:
         rollout: the run.
         path: the HTML file to write.
-        robot: the arm; None loads it from ``rollout.robot``.
+        robot: the arm; None loads it from ``rollout.robot`` (untrusted: the catalog's
+            arms from the catalog, any other URDF through the gate with ``package_dirs``).
         fps: animation frame rate [1/s]; frames are sampled from the log.
         ghost: draw a translucent arm along the reference.
         end_effector_path: draw the end effector's path as a line.
-        title: the page title.
+        title: the page title (escaped).
+        package_dirs: folders for the ``package://`` meshes of a robot loaded from the
+            rollout; the rollout's own are not trusted.
 
     Raises:
-        ReplayError: meshcat is missing or the scene could not be built.
+        ReplayError: meshcat is missing, the robot's joints are not the run's, or the
+            scene could not be built.
     """
     start = time.perf_counter()
     if not fps > 0:
@@ -166,7 +174,10 @@ def export_html(
         raise ReplayError("the rollout is empty: nothing to replay")
     _require_meshcat()
     if robot is None:
-        robot = _rollout_robot(rollout)
+        robot = _rollout_robot(rollout, package_dirs)
+    if tuple(robot.joint_names) != tuple(rollout.joint_names):
+        raise ReplayError(f"the run's joints {list(rollout.joint_names)} are not the robot's "
+                          f"{robot.joint_names}")
     try:
         html, frames = _render_page(rollout, robot, fps=fps, ghost=ghost,
                                     end_effector_path=end_effector_path, title=title)
@@ -199,15 +210,17 @@ def _require_meshcat() -> None:
         raise ReplayError(f"replays need meshcat: {error}") from error
 
 
-def _rollout_robot(rollout: Rollout) -> Robot:
-    """The arm named by ``rollout.robot``.
+def _rollout_robot(rollout: Rollout, package_dirs: Sequence[str | Path] = ()) -> Robot:
+    """The arm named by ``rollout.robot``, loaded as an untrusted description.
 
     Raises:
         ReplayError: the rollout names no robot.
     """
+    from .catalog import robot_from_description
+
     if not rollout.robot:
         raise ReplayError("the rollout does not say which robot it is; pass robot=")
-    return Robot.from_description(rollout.robot)
+    return robot_from_description(rollout.robot, package_dirs)
 
 
 def _render_page(rollout: Rollout, robot: Robot, *, fps: float, ghost: bool,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,6 +82,7 @@ class Robot:
         package_dirs: Sequence[Path] = (),
         locked_joints: Mapping[str, float] | None = None,
         full_model: pin.Model | None = None,
+        resolved_xml: str = "",
     ) -> None:
         self.model = model
         self.name = name
@@ -90,6 +92,7 @@ class Robot:
         self._full_model = full_model if full_model is not None else model
         self._link_inertias = dict(link_inertias)
         self._visual_model: pin.GeometryModel | None = None
+        self._resolved_xml = resolved_xml
         self.default_poses: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
     @classmethod
@@ -130,7 +133,7 @@ class Robot:
             if name not in locks and leader in locks:
                 locks[name] = multiplier * locks[leader] + offset
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            model = pin.buildModelFromXML(summary.xml)
         except (RuntimeError, ValueError) as error:
             raise InvalidUrdfError(f"{path}: Pinocchio refused the URDF ({error})") from error
         if model.njoints - 1 != len(summary.movable_joints):
@@ -160,12 +163,13 @@ class Robot:
             )
         robot = cls(
             model,
-            _link_inertias(path),
+            _link_inertias(summary.xml),
             name=summary.name or path.stem,
             urdf_path=path,
             package_dirs=[Path(p) for p in package_dirs],
             locked_joints=locks,
             full_model=full_model,
+            resolved_xml=summary.resolved_xml(),
         )
         robot.gravity = np.asarray(gravity, dtype=float)
         return robot
@@ -180,6 +184,7 @@ class Robot:
             package_dirs=self.package_dirs,
             locked_joints=self.locked_joints,
             full_model=self._full_model,
+            resolved_xml=self._resolved_xml,
         )
         robot._visual_model = self._visual_model
         robot.default_poses = self.default_poses
@@ -193,7 +198,11 @@ class Robot:
 
     @classmethod
     def from_description(cls, description: Mapping[str, Any]) -> Robot:
-        """Load a robot from :meth:`description`'s output."""
+        """Load a robot from :meth:`description`'s output, trusting its package folders.
+
+        For a description read from a file (a run someone sent), use
+        :func:`rnc.catalog.robot_from_description`, which trusts none of it.
+        """
         robot = cls.from_urdf(description["urdf"], package_dirs=description["package_dirs"],
                               lock_joints=description["locked_joints"])
         robot.name = description["name"]
@@ -306,12 +315,10 @@ class Robot:
     def visual_model(self) -> pin.GeometryModel:
         """The URDF's visual geometry (loaded on first use)."""
         if self._visual_model is None:
-            geometry = pin.buildGeomFromUrdf(
-                self._full_model,
-                str(self.urdf_path),
-                pin.GeometryType.VISUAL,
-                package_dirs=[str(p) for p in self.package_dirs] or None,
-            )
+            # The gate's resolved mesh paths, not the file's names: Pinocchio opens only
+            # what the gate confined to the roots.
+            geometry = pin.buildGeomFromUrdfString(
+                self._full_model, self._resolved_xml, pin.GeometryType.VISUAL)
             if self.locked_joints:
                 ids, q_lock = _lock_ids(self._full_model, self.locked_joints)
                 _, geometry = pin.buildReducedModel(self._full_model, geometry, ids, q_lock)
@@ -364,11 +371,11 @@ def _reduced_model(model: pin.Model, locks: Mapping[str, float]) -> pin.Model:
             f"Pinocchio could not lock joints {sorted(locks)} ({error})") from error
 
 
-def _link_inertias(path: Path) -> dict[str, pin.Inertia]:
-    """Each link's own inertia in its link frame, as the URDF states it."""
+def _link_inertias(xml: str) -> dict[str, pin.Inertia]:
+    """Each link's own inertia in its link frame, as the URDF's text states it."""
     urdf: Any = yourdfpy.URDF.load(
-        str(path), build_scene_graph=False, load_meshes=False, build_collision_scene_graph=False
-    )
+        io.BytesIO(xml.encode()), build_scene_graph=False, load_meshes=False,
+        build_collision_scene_graph=False)
     inertias = {}
     for name, link in urdf.link_map.items():
         inertial = link.inertial

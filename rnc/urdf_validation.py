@@ -62,6 +62,24 @@ class UrdfSummary:
     total_mass: float = 0.0
     #: movable mimic joints: name -> (mimicked joint, multiplier, offset)
     mimics: dict[str, tuple[str, float, float]] = field(default_factory=dict)
+    #: every mesh filename as written in the file -> the real path the gate checked
+    mesh_paths: dict[str, Path] = field(default_factory=dict)
+    #: the file's text as the gate read it: what Pinocchio and yourdfpy are given, so
+    #: that nothing is read twice
+    xml: str = ""
+
+    def resolved_xml(self) -> str:
+        """The URDF with every mesh filename replaced by the real path the gate checked.
+
+        Pinocchio then opens exactly the files the gate confined to the roots, instead of
+        resolving the names again its own way (lexically, where the gate follows links).
+        """
+        root = ET.fromstring(self.xml)
+        for mesh in root.iter("mesh"):
+            filename = mesh.get("filename")
+            if filename in self.mesh_paths:
+                mesh.set("filename", str(self.mesh_paths[filename]))
+        return ET.tostring(root, encoding="unicode")
 
 
 def check_urdf(
@@ -107,7 +125,9 @@ def check_urdf(
         raise UrdfValidationError(path, [
             f"not a URDF: the root element is <{root.tag}>, expected <robot>"])
     checker = _Checker(path, [Path(p) for p in package_dirs], limits, set(locked))
-    return checker.run(root)
+    summary = checker.run(root)
+    summary.xml = data.decode("utf-8")
+    return summary
 
 
 class _Checker:
@@ -508,9 +528,29 @@ class _Checker:
         if size > self.limits.max_mesh_bytes:
             self.problem(f"{where}: mesh {filename!r} has {size} bytes, more than the cap "
                          f"of {self.limits.max_mesh_bytes}")
+            return
+        if resolved.suffix.lower() not in MESH_FORMATS:
+            self.problem(f"{where}: mesh {filename!r}: format {resolved.suffix!r} is not "
+                         f"supported; use one of {', '.join(MESH_FORMATS)}")
+            return
+        for problem in mesh_reference_problems(resolved, self.roots):
+            self.problem(f"{where}: mesh {filename!r}: {problem}")
         summary.meshes.append(resolved)
+        summary.mesh_paths[filename] = resolved
 
     def _mesh_path(self, filename: str, where: str) -> Path | None:
+        target = self._mesh_target(filename, where)
+        if target is None:
+            return None
+        real = os.path.realpath(target)
+        if not _inside(real, self.roots):
+            self.problem(f"{where}: mesh {filename!r} resolves to {real}, outside the URDF's "
+                         "folder and the package folders; move the mesh there or add its "
+                         "package folder to package_dirs")
+            return None
+        return Path(real)
+
+    def _mesh_target(self, filename: str, where: str) -> Path | None:
         url = urlparse(filename)
         if url.scheme == "package":
             package, rest = url.netloc, unquote(url.path).lstrip("/")
@@ -534,13 +574,100 @@ class _Checker:
             self.problem(f"{where}: mesh {filename!r}: scheme {url.scheme!r} is not "
                          "supported; use a relative path or package://")
             return None
-        real = os.path.realpath(target)
-        if not any(real == r or real.startswith(r + os.sep) for r in self.roots):
-            self.problem(f"{where}: mesh {filename!r} resolves to {real}, outside the URDF's "
-                         "folder and the package folders; move the mesh there or add its "
-                         "package folder to package_dirs")
-            return None
-        return Path(real)
+        return target
+
+
+#: Mesh formats the gate accepts: what the replays draw (STL, Collada, OBJ) and PLY.
+MESH_FORMATS = (".stl", ".dae", ".obj", ".ply")
+
+#: Keywords of an OBJ material library (.mtl) whose last argument names a file.
+_MTL_FILE_KEYWORDS = ("map_ka", "map_kd", "map_ks", "map_ke", "map_ns", "map_d", "map_bump",
+                      "bump", "disp", "decal", "refl", "norm", "map_pr", "map_pm", "map_ps")
+
+
+def _inside(real: str, roots: Sequence[str]) -> bool:
+    return any(real == r or real.startswith(r + os.sep) for r in roots)
+
+
+def mesh_reference_problems(mesh: Path, roots: Sequence[str]) -> list[str]:
+    """What is wrong with the files a mesh names.
+
+    Collada images, OBJ material libraries and their textures must resolve inside
+    ``roots``; Collada images must exist. Pinocchio's loaders (assimp) open them, and the
+    replays embed Collada images in the
+    page, so a mesh could otherwise carry any file of the machine into an output.
+
+    Args:
+        mesh: the mesh, a real path inside the roots.
+        roots: the real folders files may come from.
+    """
+    suffix = mesh.suffix.lower()
+    if suffix == ".dae":
+        return _dae_problems(mesh, roots)
+    if suffix == ".obj":
+        return _obj_problems(mesh, roots)
+    return []
+
+
+def _referenced(name: str, folder: Path, roots: Sequence[str], what: str,
+                must_exist: bool) -> str | None:
+    """The problem with a file a mesh names relative to ``folder``, or None."""
+    if urlparse(name).scheme or name.startswith("file:"):
+        return f"{what} {name!r} is a URL; name files by relative paths"
+    real = os.path.realpath(folder / unquote(name))
+    if not _inside(real, roots):
+        return (f"{what} {name!r} resolves to {real}, outside the URDF's folder and the "
+                "package folders")
+    if must_exist and not os.path.isfile(real):
+        return f"{what} {name!r} not found (looked at {real})"
+    return None
+
+
+def _dae_problems(mesh: Path, roots: Sequence[str]) -> list[str]:
+    data = mesh.read_bytes()
+    if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+        return ["the Collada file declares a DOCTYPE or entities, which rnc refuses"]
+    try:
+        root = ET.fromstring(data)
+    except ET.ParseError as error:
+        return [f"not a well-formed Collada file ({error})"]
+    names = []
+    for element in root.iter():
+        if element.tag.rsplit("}", 1)[-1] == "init_from":
+            ref = next((c for c in element if c.tag.rsplit("}", 1)[-1] == "ref"), None)
+            text = (ref.text if ref is not None else element.text) or ""
+            if text.strip():
+                names.append(text.strip())
+    found = (_referenced(n, mesh.parent, roots, "image", True) for n in names)
+    return [p for p in found if p]
+
+
+def _obj_problems(mesh: Path, roots: Sequence[str]) -> list[str]:
+    problems = []
+    for line in mesh.read_text(errors="replace").splitlines():
+        words = line.split(None, 1)
+        if len(words) == 2 and words[0] == "mtllib":
+            for name in words[1].split():
+                problem = _referenced(name, mesh.parent, roots, "material library", False)
+                if problem:
+                    problems.append(problem)
+                    continue
+                library = Path(os.path.realpath(mesh.parent / name))
+                if library.is_file():
+                    problems += _mtl_problems(library, roots)
+    return problems
+
+
+def _mtl_problems(library: Path, roots: Sequence[str]) -> list[str]:
+    problems = []
+    for line in library.read_text(errors="replace").splitlines():
+        words = line.split()
+        if len(words) >= 2 and words[0].lower() in _MTL_FILE_KEYWORDS:
+            problem = _referenced(words[-1], library.parent, roots,
+                                  f"texture of {library.name}", False)
+            if problem:
+                problems.append(problem)
+    return problems
 
 
 def _fmt(values: np.ndarray) -> str:

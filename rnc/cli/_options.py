@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import os
+from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -164,11 +166,29 @@ def add_replay_options(parser: argparse.ArgumentParser, flag: str, text: str) ->
                         help="replay frame rate (default: %(default)s)")
 
 
-def export(rollout: Any, robot: Any, path: Path, fps: float, title: str) -> None:
+def check_outputs(outputs: Sequence[Path], inputs: Sequence[Path] = ()) -> None:
+    """Refuse an output that is an input or another output of the same command.
+
+    Raises:
+        ConfigError: naming the path.
+    """
+    from ..exceptions import ConfigError
+
+    seen: dict[str, Path] = {os.path.realpath(p): p for p in inputs}
+    for path in outputs:
+        real = os.path.realpath(path)
+        if real in seen:
+            raise ConfigError(f"{path} is also {seen[real]}, an input or another output of "
+                              "this command; choose another path")
+        seen[real] = path
+
+
+def export(rollout: Any, robot: Any, path: Path, fps: float, title: str,
+           package_dirs: Sequence[Path] = ()) -> None:
     """Write a replay and say what it cost; after every other output is written."""
     from ..replay import export_html
 
-    info = export_html(rollout, path, robot, fps=fps, title=title)
+    info = export_html(rollout, path, robot, fps=fps, title=title, package_dirs=package_dirs)
     print(f"wrote {info.path} ({info.size_bytes / 1e6:.1f} MB, {info.frames} frames at "
           f"{info.fps:g} fps, {info.seconds:.1f} s)")
 

@@ -9,7 +9,14 @@ from typing import Any
 
 from ..metrics import scalar_metrics
 from ._exit import TABLE, run_exit_status
-from ._options import add_replay_options, add_run_options, export, robot_from_args, spec_from_args
+from ._options import (
+    add_replay_options,
+    add_run_options,
+    check_outputs,
+    export,
+    robot_from_args,
+    spec_from_args,
+)
 
 
 def add_parser(commands: Any) -> None:
@@ -36,8 +43,11 @@ def run(args: argparse.Namespace) -> int:
     from .._signals import exit_status, sigterm_as_interrupt
     from ..runs import RunResult, execute
 
-    robot = robot_from_args(args)
     out: Path = args.out
+    if args.html:
+        check_outputs([out / "run.npz", out / "summary.json", out / "run.png", args.html],
+                      [args.urdf] if args.urdf else [])
+    robot = robot_from_args(args)
 
     def save(result: RunResult) -> None:
         result.rollout.save(out / "run.npz")

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from ..exceptions import ConfigError
 from .spec import SETTING_KEYS
 
 COLUMNS = ("run_id", "robot", "controller", "gains", "dt", "hidden", "noise", "payload",
@@ -29,11 +30,23 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
 
 
 def append_rows(path: Path, rows: Iterable[dict[str, Any]]) -> None:
-    """Append rows to ``runs.csv`` (a header first if new), flushed and synced."""
-    new = not path.exists() or path.stat().st_size == 0
-    with path.open("a", newline="") as handle:
+    """Append rows to ``runs.csv`` (a header first if new), flushed and synced.
+
+    Raises:
+        ConfigError: ``path`` is a symbolic link (rnc writes through no link it did not
+            create).
+    """
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW,
+                     0o666)
+    except OSError as error:
+        if path.is_symlink():
+            raise ConfigError(f"{path} is a symbolic link; rnc writes through no link it "
+                              "did not create: remove it or choose another --out") from error
+        raise
+    with os.fdopen(fd, "a", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(COLUMNS), extrasaction="ignore")
-        if new:
+        if handle.tell() == 0:
             writer.writeheader()
         writer.writerows(rows)
         handle.flush()

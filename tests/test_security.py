@@ -1,0 +1,209 @@
+"""Files from strangers: nothing outside the roots reaches an output, nothing writes through.
+
+Every case plants a canary file outside the URDF's folder and the package folders and
+checks that its bytes appear in no output (or that the input is refused before any).
+"""
+
+import base64
+import json
+import os
+import re
+import shutil
+
+import numpy as np
+import pytest
+
+from rnc.catalog import TABLE1_URDF, example_robot_data_share, load_robot
+from rnc.cli import main
+from rnc.exceptions import ConfigError, ReplayError, RunFileError, UrdfValidationError
+from rnc.replay import export_html
+from rnc.robot import Robot
+from rnc.rollout import Rollout
+from rnc.sweep import append_rows
+
+CANARY = b"CANARY-3f1a9c-do-not-leak"
+SMALL_DAE = ("icub_description/meshes/upmc/collision/"
+             "icub_simple_collision_r_shoulder_2.dae")
+
+
+def _stl(marker):
+    return (f"solid {marker}\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n"
+            f"   vertex 0.1 0 0\n   vertex 0 0.1 0\n  endloop\n endfacet\nendsolid {marker}\n")
+
+
+def _arm_with_mesh(folder, filename):
+    """The Table 1 arm with link 3's visual replaced by a mesh at ``filename``."""
+    text = TABLE1_URDF.read_text()
+    start = text.index("<visual", text.index('<link name="link3"'))
+    end = text.index("</visual>", start) + len("</visual>")
+    visual = f'<visual><geometry><mesh filename="{filename}"/></geometry></visual>'
+    path = folder / "arm.urdf"
+    path.write_text(text[:start] + visual + text[end:])
+    return path
+
+
+@pytest.fixture
+def world(tmp_path):
+    """root/ holds the arm; outside/ holds the canary."""
+    root, outside = tmp_path / "root", tmp_path / "outside"
+    (root / "meshes").mkdir(parents=True)
+    outside.mkdir()
+    (outside / "canary.png").write_bytes(CANARY)
+    (outside / "canary.mtl").write_text("newmtl m\nmap_Kd canary.png\n")
+    return root, outside
+
+
+def _dae_with_image(root, image):
+    text = (example_robot_data_share() / "example-robot-data" / "robots" /
+            SMALL_DAE).read_text()
+    library = (f"<library_images><image id='i'><init_from>{image}</init_from></image>"
+               "</library_images>")
+    text = re.sub(r"(<asset>.*?</asset>)", r"\1" + library, text, count=1, flags=re.S)
+    (root / "meshes" / "part.dae").write_text(text)
+
+
+@pytest.mark.parametrize("image", ["ABSOLUTE", "../../outside/canary.png",
+                                   "file:///etc/passwd"])
+def test_collada_images_outside_the_roots_are_refused(world, image):
+    root, outside = world
+    _dae_with_image(root, str(outside / "canary.png") if image == "ABSOLUTE" else image)
+    with pytest.raises(UrdfValidationError, match=r"image .*(outside|URL)"):
+        Robot.from_urdf(_arm_with_mesh(root, "meshes/part.dae"))
+
+
+def test_collada_image_inside_the_roots_is_accepted(world):
+    root, _ = world
+    (root / "meshes" / "skin.png").write_bytes(b"\x89PNG inside")
+    _dae_with_image(root, "skin.png")
+    robot = Robot.from_urdf(_arm_with_mesh(root, "meshes/part.dae"))
+    assert any(g.meshPath.endswith("part.dae") for g in robot.visual_model.geometryObjects)
+
+
+def test_obj_material_libraries_and_textures_outside_are_refused(world):
+    root, _ = world
+    obj = "mtllib {}\nv 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nf 1 2 3\n"
+    (root / "meshes" / "a.obj").write_text(obj.format("../../outside/canary.mtl"))
+    with pytest.raises(UrdfValidationError, match=r"material library .* outside"):
+        Robot.from_urdf(_arm_with_mesh(root, "meshes/a.obj"))
+    (root / "meshes" / "inside.mtl").write_text(
+        "newmtl m\nmap_Kd -bm 1 ../../outside/canary.png\n")
+    (root / "meshes" / "a.obj").write_text(obj.format("inside.mtl"))
+    with pytest.raises(UrdfValidationError, match=r"texture of inside\.mtl .* outside"):
+        Robot.from_urdf(_arm_with_mesh(root, "meshes/a.obj"))
+
+
+def test_unsupported_mesh_formats_are_refused(world):
+    root, _ = world
+    (root / "meshes" / "a.gltf").write_text('{"buffers": [{"uri": "/etc/passwd"}]}')
+    with pytest.raises(UrdfValidationError, match=r"format '\.gltf' is not supported"):
+        Robot.from_urdf(_arm_with_mesh(root, "meshes/a.gltf"))
+
+
+def test_pinocchio_opens_the_mesh_the_gate_resolved(world):
+    """x is a link to a/b/c: x/../../secret/m.stl is a/secret/m.stl for the gate (inside),
+    but root/../secret/m.stl read lexically (outside, the canary)."""
+    root, _ = world
+    (root / "a" / "b" / "c").mkdir(parents=True)
+    (root / "a" / "secret").mkdir()
+    (root / "a" / "secret" / "m.stl").write_text(_stl("inside"))
+    os.symlink(root / "a" / "b" / "c", root / "x")
+    (root.parent / "secret").mkdir()
+    (root.parent / "secret" / "m.stl").write_text(_stl(CANARY.decode()))
+    robot = Robot.from_urdf(_arm_with_mesh(root, "x/../../secret/m.stl"))
+    paths = [g.meshPath for g in robot.visual_model.geometryObjects if g.meshPath]
+    assert str((root / "a" / "secret" / "m.stl").resolve()) in paths
+    page = export_html(_still(robot), root / "r.html", robot, fps=1).path.read_text()
+    decoded = b"".join(base64.b64decode(b) for b in re.findall(
+        r"base64,([A-Za-z0-9+/=]+)", page))
+    assert b"inside" in decoded and CANARY not in decoded and CANARY not in page.encode()
+
+
+def _still(robot, steps=3):
+    q = np.tile(robot.neutral(), (steps, 1))
+    z = np.zeros_like(q)
+    return Rollout(t=np.arange(steps) * 1e-3, q=q, v=z, a=z, u=z, u_applied=z, u_nc=z,
+                   disturbance=z, lyapunov=np.zeros(steps), q_ref=q, v_ref=z, a_ref=z,
+                   u_rob=z, tau_ref=z, joint_names=tuple(robot.joint_names), dt=1e-3,
+                   robot=robot.description())
+
+
+def _crafted_run(tmp_path, description, joints=("joint1", "joint2", "joint3")):
+    robot = load_robot("table1")
+    rollout = _still(robot)
+    rollout = Rollout(**{**rollout.__dict__, "robot": description,
+                         "joint_names": tuple(joints)})
+    return rollout.save(tmp_path / "crafted.npz")
+
+
+def test_replay_trusts_no_package_folder_of_a_run_file(world, tmp_path, capsys):
+    root, outside = world
+    shutil.copy(outside / "canary.png", outside / "m.stl")
+    urdf = _arm_with_mesh(root, "package://evil/m.stl")
+    os.symlink(outside, root / "evil")  # only there if "/" or outside/.. were trusted
+    npz = _crafted_run(tmp_path, {"name": "evil", "urdf": str(urdf),
+                                  "package_dirs": ["/", str(outside.parent)],
+                                  "locked_joints": {}})
+    html = tmp_path / "r.html"
+    assert main(["replay", str(npz), "--html", str(html)]) == 2
+    assert "package 'evil' not found" in capsys.readouterr().err
+    assert not html.exists()
+
+
+def test_replay_refuses_a_robot_whose_joints_are_not_the_runs(tmp_path):
+    ur5 = load_robot("ur5").description()
+    npz = _crafted_run(tmp_path, ur5)
+    with pytest.raises(ReplayError, match="joints"):
+        export_html(Rollout.load(npz), tmp_path / "r.html")
+    with pytest.raises(RunFileError, match="not one rnc writes"):
+        export_html(Rollout.load(_crafted_run(tmp_path, {"urdf": 3})), tmp_path / "r.html")
+
+
+def test_names_are_escaped_in_the_page(world, tmp_path):
+    root, _ = world
+    evil = '</title><script>alert("x")</script>'
+    text = TABLE1_URDF.read_text().replace('name="table1_arm"',
+                                           'name="&lt;/title&gt;&lt;script&gt;alert(&quot;x'
+                                           '&quot;)&lt;/script&gt;"')
+    (root / "evil.urdf").write_text(text)
+    robot = Robot.from_urdf(root / "evil.urdf")
+    assert robot.name == evil
+    out = tmp_path / "run"
+    assert main(["run", "--urdf", str(root / "evil.urdf"), "--duration", "0.2", "--out",
+                 str(out), "--quiet", "--no-figures", "--html", str(tmp_path / "e.html")]) == 3
+    page = (tmp_path / "e.html").read_text()
+    assert "<script>alert" not in page and "&lt;/title&gt;&lt;script&gt;" in page
+
+
+def test_no_append_through_a_symlink(tmp_path):
+    target = tmp_path / "elsewhere.csv"
+    target.write_text("precious\n")
+    link = tmp_path / "runs.csv"
+    os.symlink(target, link)
+    with pytest.raises(ConfigError, match="symbolic link"):
+        append_rows(link, [{"run_id": "x"}])
+    assert target.read_text() == "precious\n"
+
+
+def test_outputs_never_overwrite_inputs(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "--robot", "table1", "--duration", "0.1", "--out", str(out),
+                 "--quiet", "--no-figures", "--html", str(out / "run.npz")]) == 2
+    assert "run.npz is also" in capsys.readouterr().err and not out.exists()
+    assert main(["run", "--robot", "table1", "--duration", "0.1", "--out", str(out),
+                 "--quiet", "--no-figures"]) == 3
+    before = (out / "run.npz").read_bytes()
+    assert main(["replay", str(out / "run.npz"), "--html", str(out / "run.npz")]) == 2
+    assert (out / "run.npz").read_bytes() == before
+
+
+@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o077, 0o600)])
+def test_outputs_follow_the_umask(tmp_path, umask, mode):
+    from rnc._io import write_json
+
+    previous = os.umask(umask)
+    try:
+        path = write_json(tmp_path / "x.json", {"a": 1})
+    finally:
+        os.umask(previous)
+    assert path.stat().st_mode & 0o777 == mode
+    assert json.loads(path.read_text()) == {"a": 1}
