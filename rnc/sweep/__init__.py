@@ -13,9 +13,9 @@ already written. Batches can run in local processes (``workers``) or on a Dask c
 """
 
 from .execute import run_job, run_sweep
-from .results import COLUMNS, append_rows, plot_sweep, read_rows, summarise
-from .spec import SETTING_KEYS, Job, SweepSpec, plan, run_id, run_spec
+from .results import COLUMNS, append_rows, plot_sweep, read_rows, repair_rows, summarise
+from .spec import MAX_RUNS, SETTING_KEYS, Job, SweepSpec, plan, run_id, run_spec
 
-__all__ = ["COLUMNS", "SETTING_KEYS", "Job", "SweepSpec", "append_rows", "plan",
-           "plot_sweep", "read_rows", "run_id", "run_job", "run_spec", "run_sweep",
+__all__ = ["COLUMNS", "MAX_RUNS", "SETTING_KEYS", "Job", "SweepSpec", "append_rows", "plan",
+           "plot_sweep", "read_rows", "repair_rows", "run_id", "run_job", "run_spec", "run_sweep",
            "summarise"]

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+import contextlib
+import json
+import sys
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -10,9 +13,10 @@ from typing import Any
 from .._io import jsonable, write_json
 from ..catalog import load_robot
 from ..controllers import get_controller
+from ..exceptions import ConfigError
 from ..metrics import scalar_metrics
 from ..runs import execute, execute_batch
-from .results import COLUMNS, append_rows, read_rows, summarise
+from .results import COLUMNS, append_rows, read_rows, repair_rows, summarise
 from .spec import Job, SweepSpec, plan, run_spec
 
 
@@ -54,6 +58,17 @@ def run_sweep(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows_path = out / "runs.csv"
+    with _folder_lock(out):
+        _check_study(out, spec)
+        torn = repair_rows(rows_path)
+        if torn:
+            print(f"warning: {rows_path}: removed a torn last line ({torn} bytes); its run "
+                  "runs again", file=sys.stderr)
+        return _run_locked(spec, out, rows_path, workers, scheduler, progress)
+
+
+def _run_locked(spec: SweepSpec, out: Path, rows_path: Path, workers: int, scheduler: Any,
+                progress: Callable[[int, int], None] | None) -> list[dict[str, Any]]:
     done_rows = read_rows(rows_path)
     jobs = plan(spec, {row["run_id"] for row in done_rows})
     total = len(jobs)
@@ -67,6 +82,55 @@ def run_sweep(
     write_json(out / "summary.json", {"spec": jsonable(asdict(spec)),
                                       "settings": summarise(rows)})
     return rows
+
+
+#: What makes two sweeps the same study: more seeds or more settings of it are a resume.
+STUDY_FIELDS = ("robot", "duration", "payload_link", "reference")
+
+
+def _check_study(out: Path, spec: SweepSpec) -> None:
+    """Refuse a folder that holds another study; record this one in ``study.json``.
+
+    Raises:
+        ConfigError: ``out`` holds a study whose fixed inputs differ.
+    """
+    study = {name: getattr(spec, name) for name in STUDY_FIELDS}
+    path = out / "study.json"
+    if path.exists():
+        try:
+            before = json.loads(path.read_text())
+        except (OSError, ValueError) as error:
+            raise ConfigError(f"{path} is not a study rnc wrote ({error})") from error
+        differ = {k: (before.get(k), v) for k, v in study.items() if before.get(k) != v}
+        if differ:
+            raise ConfigError(
+                f"{out} holds another study ("
+                + ", ".join(f"{k}: {a!r} there, {b!r} here" for k, (a, b) in differ.items())
+                + "); choose another --out")
+    elif (out / "runs.csv").exists():
+        read_rows(out / "runs.csv")  # refuses a file that is not a sweep's
+    write_json(path, study)
+
+
+@contextlib.contextmanager
+def _folder_lock(out: Path) -> Iterator[None]:
+    """Hold ``out/.lock`` exclusively while the sweep writes there.
+
+    Raises:
+        ConfigError: another sweep holds it.
+    """
+    import fcntl
+
+    with (out / ".lock").open("a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError as error:
+            raise ConfigError(f"another sweep is writing into {out}; wait for it or choose "
+                              "another --out") from error
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def _execute(jobs: Sequence[Job], workers: int, scheduler: Any) -> Iterable[list[dict]]:

@@ -21,12 +21,44 @@ COLUMNS = ("run_id", "robot", "controller", "gains", "dt", "hidden", "noise", "p
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
-    """Rows already in ``runs.csv`` (incomplete last lines are ignored)."""
+    """The rows in ``runs.csv``, each run once (the first row of a run id wins).
+
+    A torn last line (a write cut short by a crash or a full disk) is left out; see
+    :func:`repair_rows` to remove it from the file before appending.
+
+    Raises:
+        ConfigError: the file is not a sweep's ``runs.csv`` (no rnc header).
+    """
     if not path.exists():
         return []
     with path.open(newline="") as handle:
-        return [row for row in csv.DictReader(handle)
-                if row.get("run_id") and row.get("effort_rms_N_m") is not None]
+        header = handle.readline()
+        if not header:
+            return []
+        if next(csv.reader([header])) != list(COLUMNS):
+            raise ConfigError(f"{path} is not a runs.csv rnc wrote (its first line is not "
+                              f"rnc's header {','.join(COLUMNS)}); choose another --out")
+        rows: dict[str, dict[str, Any]] = {}
+        for row in csv.DictReader(handle, fieldnames=list(COLUMNS), strict=False):
+            if row.get("run_id") and None not in row and row.get(COLUMNS[-1]) is not None:
+                rows.setdefault(row["run_id"], row)
+    return list(rows.values())
+
+
+def repair_rows(path: Path) -> int:
+    """Cut a torn last line off ``runs.csv`` so that the next append starts a row.
+
+    Returns:
+        The number of bytes removed (0 when the file ends with a whole row).
+    """
+    if not path.exists() or path.stat().st_size == 0:
+        return 0
+    data = path.read_bytes()
+    if data.endswith(b"\n"):
+        return 0
+    keep = data.rfind(b"\n") + 1
+    os.truncate(path, keep)
+    return len(data) - keep
 
 
 def append_rows(path: Path, rows: Iterable[dict[str, Any]]) -> None:

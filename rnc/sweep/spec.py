@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -13,12 +14,34 @@ import numpy as np
 
 from ..controllers import get_controller
 from ..disturbances import LoadChange
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, UnknownNameError
 from ..robot import Robot
 from ..runs import RunSpec
 from ..tuning import get_design
 
 SETTING_KEYS = ("controller", "gains", "dt", "hidden", "noise", "payload")
+
+#: The most runs one sweep plans (the plan is held in memory).
+MAX_RUNS = 1_000_000
+
+
+def _grid(name: str, value: Any) -> tuple[Any, ...]:
+    """A grid as a tuple; a bare value (a TOML scalar where a list belongs) is refused."""
+    if isinstance(value, (list, tuple)) and value:
+        return tuple(value)
+    raise ConfigError(f"{name} must be a non-empty list, got {value!r}")
+
+
+def _number(name: str, value: Any, *, positive: bool) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
+            value) or value < 0 or (positive and value == 0):
+        bound = "> 0" if positive else ">= 0"
+        raise ConfigError(f"{name} must be finite numbers {bound}, got {value!r}")
+
+
+def _whole(name: str, value: Any, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ConfigError(f"{name} must be a whole number >= {low}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -63,12 +86,38 @@ class SweepSpec:
     reference: str = "quintic"
 
     def __post_init__(self) -> None:
-        if self.seeds < 1 or self.batch_size < 1:
-            raise ConfigError("seeds and batch_size must be >= 1")
-        for controller in self.controller:
+        for name in ("seeds", "batch_size", "random_draws", "random_seed"):
+            _whole(name, getattr(self, name), 0 if name in ("random_draws",
+                                                            "random_seed") else 1)
+        _number("duration", self.duration, positive=True)
+        for name, positive in (("noise", False), ("payload", False), ("dt", True),
+                               ("hidden", False)):
+            grid = _grid(name, getattr(self, name))
+            for value in grid:
+                if name == "hidden":
+                    _whole(name, value, 0)
+                else:
+                    _number(name, value, positive=positive)
+            object.__setattr__(self, name, grid)
+        for name in ("noise_range", "payload_range"):
+            pair = _grid(name, getattr(self, name))
+            if len(pair) != 2 or pair[0] > pair[1] or pair[0] < 0:
+                raise ConfigError(f"{name} must be [low, high] with 0 <= low <= high, got "
+                                  f"{getattr(self, name)!r}")
+            for value in pair:
+                _number(name, value, positive=False)
+        for controller in _grid("controller", self.controller):
             get_controller(controller)
-        for gains in self.gains:
+        for gains in _grid("gains", self.gains):
             get_design(gains)
+        if self.reference not in ("quintic", "step"):
+            raise UnknownNameError("sweep reference", self.reference, ("quintic", "step"))
+        runs = self.seeds * (len(self.controller) * len(self.gains) * len(self.dt)
+                             * len(self.hidden) * len(self.noise) * len(self.payload)
+                             + self.random_draws)
+        if runs > MAX_RUNS:
+            raise ConfigError(f"the study has {runs} runs, more than {MAX_RUNS}; split it "
+                              "into several sweeps")
 
     @classmethod
     def from_toml(cls, path: str | Path, **overrides: Any) -> SweepSpec:
@@ -81,10 +130,12 @@ class SweepSpec:
         if not path.is_file():
             raise ConfigError(f"no such sweep file: {path}")
         try:
-            data = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as error:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
             raise ConfigError(f"{path}: not valid TOML ({error})") from error
         data = data.get("sweep", data)
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: [sweep] must be a table")
         known = {f.name for f in fields(cls)}
         unknown = set(data) - known
         if unknown:

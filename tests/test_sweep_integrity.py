@@ -1,0 +1,96 @@
+"""A sweep's folder survives torn appends, duplicates, a second sweep and bad TOML."""
+
+import fcntl
+import time
+
+import pytest
+
+from rnc.exceptions import ConfigError, UnknownNameError
+from rnc.sweep import MAX_RUNS, SweepSpec, read_rows, run_sweep, summarise
+from rnc.sweep.spec import run_id
+
+TINY = dict(robot="table1", seeds=2, duration=0.2, noise=(0.0, 1.0), reference="step")
+
+
+def test_a_torn_last_line_is_cut_and_its_run_redone(tmp_path, capsys):
+    spec = SweepSpec(**TINY)
+    rows = run_sweep(spec, tmp_path)
+    path = tmp_path / "runs.csv"
+    whole = path.read_bytes()
+    lines = whole.splitlines(keepends=True)
+    # A disk full mid-row: the last row cut short, no newline.
+    path.write_bytes(b"".join(lines[:-1]) + lines[-1][:25])
+    assert len(read_rows(path)) == len(rows) - 1  # the torn line is not a row
+    again = run_sweep(spec, tmp_path)
+    assert "removed a torn last line" in capsys.readouterr().err
+    assert sorted(r["run_id"] for r in again) == sorted(r["run_id"] for r in rows)
+    assert path.read_bytes().count(b"\n") == len(rows) + 1  # header + one line per run
+
+
+def test_duplicated_rows_count_once(tmp_path):
+    spec = SweepSpec(**TINY)
+    run_sweep(spec, tmp_path)
+    path = tmp_path / "runs.csv"
+    lines = path.read_bytes().splitlines(keepends=True)
+    path.write_bytes(b"".join(lines) + b"".join(lines[1:]))  # two sweeps appended twice
+    rows = read_rows(path)
+    assert len(rows) == 4 and all(s["runs"] == 2 for s in summarise(rows))
+
+
+def test_a_file_without_rncs_header_is_refused(tmp_path):
+    (tmp_path / "runs.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ConfigError, match=r"not a runs\.csv rnc wrote"):
+        run_sweep(SweepSpec(**TINY), tmp_path)
+
+
+def test_a_folder_holding_another_study_is_refused(tmp_path):
+    run_sweep(SweepSpec(**TINY), tmp_path)
+    with pytest.raises(ConfigError, match=r"another study \(duration: 0.2 there, 0.3 here\)"):
+        run_sweep(SweepSpec(**{**TINY, "duration": 0.3}), tmp_path)
+    # More seeds and more settings of the same study are a resume.
+    rows = run_sweep(SweepSpec(**{**TINY, "seeds": 3, "noise": (0.0, 1.0, 2.0)}), tmp_path)
+    assert len(rows) == 9
+
+
+def test_two_sweeps_cannot_write_one_folder_at_once(tmp_path):
+    tmp_path.mkdir(exist_ok=True)
+    with (tmp_path / ".lock").open("a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(ConfigError, match="another sweep is writing"):
+            run_sweep(SweepSpec(**TINY), tmp_path)
+
+
+@pytest.mark.parametrize("values,match", [
+    (dict(seeds="abc"), "seeds must be a whole number"),
+    (dict(noise=5.0), "noise must be a non-empty list"),
+    (dict(duration=float("nan")), "duration must be finite"),
+    (dict(duration=-1.0), "duration must be finite numbers > 0"),
+    (dict(payload=(-2.0,)), "payload must be finite numbers >= 0"),
+    (dict(dt=(0.0,)), "dt must be finite numbers > 0"),
+    (dict(hidden=(1.5,)), "hidden must be a whole number"),
+    (dict(seeds=10**9), f"more than {MAX_RUNS}"),
+])
+def test_bad_studies_are_refused_before_planning(values, match):
+    start = time.perf_counter()
+    with pytest.raises(ConfigError, match=match):
+        SweepSpec(**{**TINY, **values})
+    assert time.perf_counter() - start < 1.0  # nothing was planned
+
+
+def test_bad_names_and_files(tmp_path):
+    with pytest.raises(UnknownNameError, match="valid gain designs"):
+        SweepSpec(**{**TINY, "gains": ("bogus",)})
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(b"\xff\xfe[sweep]\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        SweepSpec.from_toml(bad)
+    bad.write_text('sweep = 3\n')
+    with pytest.raises(ConfigError, match="must be a table"):
+        SweepSpec.from_toml(bad)
+
+
+def test_run_ids_are_stable():
+    spec = SweepSpec(**TINY)
+    setting = spec.settings()[0]
+    assert run_id(spec, setting, 0) == run_id(SweepSpec(**TINY), dict(setting), 0)
+    assert run_id(spec, setting, 0) != run_id(spec, setting, 1)
