@@ -31,6 +31,9 @@ GHOST_RGBA = (0.2, 0.8, 0.3, 0.25)
 #: Colour of the end-effector path, 0xRRGGBB.
 PATH_COLOR = 0xE03030
 
+#: The most animation frames one page holds (10 min at 30 fps).
+MAX_FRAMES = 18_000
+
 PAGE = """<!DOCTYPE html>
 <html>
   <head><meta charset="utf-8"><title>{title}</title></head>
@@ -172,6 +175,10 @@ def export_html(
         raise ReplayError(f"fps must be > 0, got {fps}")
     if len(rollout.t) == 0:
         raise ReplayError("the rollout is empty: nothing to replay")
+    frames = rollout.duration * fps + 1
+    if frames > MAX_FRAMES:
+        raise ReplayError(f"{rollout.duration:g} s at {fps:g} fps is {frames:.0f} frames, more "
+                          f"than {MAX_FRAMES}; lower --fps")
     _require_meshcat()
     if robot is None:
         robot = _rollout_robot(rollout, package_dirs)

@@ -260,7 +260,8 @@ class Rollout:
             raise RunFileError(f"no such run file: {path}")
         try:
             return cls._read(path)
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as error:
+        except (OSError, ValueError, KeyError, TypeError, EOFError,
+                zipfile.BadZipFile) as error:
             raise RunFileError(f"{path}: not a run file written by rnc ({error})") from error
 
     @classmethod
@@ -280,7 +281,33 @@ class Rollout:
             kwargs["stop_reason"] = str(data["stop_reason"]) or None
             if "robot_json" in data:
                 kwargs["robot"] = json.loads(str(data["robot_json"]))
+        _check_shapes(kwargs)
         return cls(**kwargs)
+
+
+def _check_shapes(values: dict[str, Any]) -> None:
+    """A loaded run's arrays must be what :meth:`Rollout.save` writes.
+
+    Raises:
+        ValueError: a field of the wrong kind or shape (turned into a RunFileError).
+    """
+    joints = len(values["joint_names"])
+    if joints == 0 or not (np.isfinite(values["dt"]) and values["dt"] > 0):
+        raise ValueError("no joints, or a control period that is not > 0")
+    t = values["t"]
+    if t.ndim != 1 or t.dtype.kind != "f":
+        raise ValueError(f"t must be a 1-D float array, got shape {t.shape} ({t.dtype})")
+    for name in _ARRAYS:
+        array = values[name]
+        shape = (len(t),) if name in ("t", "lyapunov") else (len(t), joints)
+        if array.shape != shape or array.dtype.kind != "f":
+            raise ValueError(f"{name} must be a float array of shape {shape}, got "
+                             f"{array.shape} ({array.dtype})")
+    for name in _LIMITS:
+        if name in values and values[name].shape != (joints,):
+            raise ValueError(f"{name} must have {joints} values")
+    if not isinstance(values.get("robot", {}), dict):
+        raise ValueError("the robot description is not an object")
 
 
 def _finite_or_none(value: float) -> float | None:

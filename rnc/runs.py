@@ -131,6 +131,12 @@ class RunSpec:
                 raise ConfigError(f"{name} must be > 0 [s], got {value}")
         if self.on_limit not in ON_LIMIT:
             raise UnknownNameError("on-limit policy", self.on_limit, ON_LIMIT)
+        for name in ("seed", "identification_seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ConfigError(f"{name} must be a whole number >= 0, got {value!r}")
+        if not (np.isfinite(self.dt) and self.dt > 0.0):
+            raise ConfigError(f"dt must be > 0 [s], got {self.dt}")
         overrides = self.neural_overrides
         if isinstance(overrides, Mapping):
             overrides = tuple(sorted(overrides.items()))
@@ -270,6 +276,10 @@ def prepare(robot: Robot, spec: RunSpec, plans: dict[RunSpec, Any] | None = None
             or a bad parameter.
     """
     q0, q_ref = _poses(robot, spec)
+    noise = np.asarray(spec.noise, dtype=float)
+    if noise.ndim > 1 or noise.size not in (1, robot.nv):
+        raise ConfigError(f"noise needs one amplitude or {robot.nv} (joints "
+                          f"{robot.joint_names}), got {spec.noise!r}")
     noise_seed, weight_seed = run_seeds(spec.seed)
     plant_config = PlantConfig(dt=spec.dt, substeps=spec.substeps, integrator=spec.integrator,
                                noise=TorqueNoise(spec.noise, seed=noise_seed),
@@ -278,7 +288,16 @@ def prepare(robot: Robot, spec: RunSpec, plans: dict[RunSpec, Any] | None = None
     key = spec.design_key()
     plan = (plans or {}).get(key)
     if plan is None:
-        plan = _plan(robot, spec, q0, q_ref, plant_config)
+        try:
+            with np.errstate(over="raise", invalid="raise"):
+                plan = _plan(robot, spec, q0, q_ref, plant_config)
+        except (np.linalg.LinAlgError, FloatingPointError, OverflowError) as error:
+            # Extreme inputs (a 100 s period, 1e300 N m of noise, 1e-12 kg links) leave the
+            # identification or the design nothing finite to work with.
+            raise ConfigError(
+                f"the {spec.gains!r} gain design failed for dt = {spec.dt} s and noise "
+                f"{spec.noise!r} ({error}); check the period, the noise and the arm's "
+                "masses") from error
         if plans is not None:
             plans[key] = plan
     design = plan.design
@@ -361,7 +380,9 @@ def execute(robot: Robot, spec: RunSpec, *, progress: bool = False, label: str |
 
     def on_checkpoint(rollout: Rollout) -> None:
         if checkpoint is not None:
-            partial = result(rollout)
+            # Saved as interrupted: if the process dies now, the file says it is partial.
+            partial = result(replace(rollout, interrupted=True, stop_reason=(
+                f"partial: checkpoint at t = {rollout.duration:.4f} s of a running run")))
             partial.summary.update(status="running", partial=True)
             checkpoint(partial)
 

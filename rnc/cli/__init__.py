@@ -7,6 +7,7 @@ done by the library (``rnc.paper``, ``rnc.runs``, ``rnc.comparison``, ``rnc.swee
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 import traceback
 from collections.abc import Sequence
@@ -17,6 +18,10 @@ from . import bench, compare, paper, replay, robots, run, sweep
 from ._exit import INTERNAL_ERROR, SIGINT, TABLE, USER_ERROR
 
 SUBCOMMANDS = (paper, robots, run, replay, sweep, bench, compare)
+
+#: OS errors the user can act on, reported as user errors (exit 2).
+USER_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM,
+               errno.ENAMETOOLONG, errno.ENOTDIR, errno.EISDIR}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -51,12 +56,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print(f"error: {error}", file=sys.stderr)
         return USER_ERROR
+    except OSError as error:
+        if error.errno not in USER_ERRNOS:
+            return _internal(error, args.debug)
+        if args.debug:
+            traceback.print_exc()
+        # The machine said no (disk full, read-only, no permission): the user can act on it.
+        print(f"error: {error.strerror}: {error.filename or ''}".rstrip(": "), file=sys.stderr)
+        return USER_ERROR
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return SIGINT
     except Exception as error:  # the CLI boundary: report instead of a bare traceback
-        if args.debug:
-            traceback.print_exc()
-        print(f"internal error: {type(error).__name__}: {error} (rerun with --debug for the "
-              "traceback)", file=sys.stderr)
-        return INTERNAL_ERROR
+        return _internal(error, args.debug)
+
+
+def _internal(error: Exception, debug: bool) -> int:
+    if debug:
+        traceback.print_exc()
+    print(f"internal error: {type(error).__name__}: {error} (rerun with --debug for the "
+          "traceback)", file=sys.stderr)
+    return INTERNAL_ERROR

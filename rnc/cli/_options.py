@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import tempfile
 from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
@@ -164,6 +165,48 @@ def add_replay_options(parser: argparse.ArgumentParser, flag: str, text: str) ->
     parser.add_argument(flag, type=Path, help=text)
     parser.add_argument("--fps", type=float, default=30.0,
                         help="replay frame rate (default: %(default)s)")
+
+
+def check_out_dir(path: Path) -> Path:
+    """Check, before any work, that the output folder can be made and written.
+
+    Nothing is created: the first file written makes the folder.
+
+    Raises:
+        ConfigError: it is a file, a dangling link, too long, or not writable.
+    """
+    from ..exceptions import ConfigError
+
+    if path.is_symlink() and not path.exists():
+        raise ConfigError(f"--out {path} is a dangling symbolic link")
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"--out {path} exists and is not a folder")
+    limit = os.pathconf("/", "PC_NAME_MAX")
+    if any(len(part) > limit for part in path.parts):
+        raise ConfigError(f"--out {path}: a name is longer than {limit} characters")
+    existing = path
+    while not existing.exists():
+        existing = existing.parent
+    try:
+        # Permission bits say little to root; a file made and removed says it all.
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as error:
+        raise ConfigError(f"--out {path} cannot be written ({existing}: "
+                          f"{error.strerror})") from error
+    return path
+
+
+def check_html(path: Path | None) -> None:
+    """Refuse an HTML replay path that is a folder.
+
+    Raises:
+        ConfigError: naming it.
+    """
+    from ..exceptions import ConfigError
+
+    if path is not None and path.is_dir():
+        raise ConfigError(f"--html {path} is a folder; give the HTML file to write")
 
 
 def check_outputs(outputs: Sequence[Path], inputs: Sequence[Path] = ()) -> None:

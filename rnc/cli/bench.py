@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from typing import Any
 
 
@@ -13,9 +14,22 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--robots", nargs="+", default=["table1", "ur5", "panda"],
                         metavar="NAME", help="arms to measure (default: table1 ur5 panda)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--threads", type=int, default=2,
-                        help="threads of the batch engine (default: %(default)s)")
+    parser.add_argument("--threads", type=_threads, default=2,
+                        help="threads of the batch engine, 1 to 4x the cores "
+                             "(default: %(default)s)")
     parser.set_defaults(handler=run)
+
+
+def _threads(text: str) -> int:
+    most = 4 * (os.cpu_count() or 1)
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= most:
+        raise argparse.ArgumentTypeError(f"expected a whole number from 1 to {most}, "
+                                         f"got {text!r}")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ._options import add_run_options, robot_from_args, spec_from_args
+from ._options import add_run_options, check_out_dir, robot_from_args, spec_from_args
 
 
 def add_parser(commands: Any) -> None:
@@ -21,7 +21,9 @@ def run(args: argparse.Namespace) -> int:
     from ..comparison import compare
 
     robot = robot_from_args(args)
-    comparison = compare(robot, spec_from_args(args), progress=not args.quiet)
+    spec = spec_from_args(args)
+    check_out_dir(args.out)
+    comparison = compare(robot, spec, progress=not args.quiet)
     title = None if args.no_figures else f"{robot.name}: {args.reference} reference"
     written = comparison.save(args.out, figure_title=title)
     print(comparison.table())

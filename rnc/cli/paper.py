@@ -8,7 +8,13 @@ from pathlib import Path
 from typing import Any
 
 from ._exit import TABLE, run_exit_status
-from ._options import add_neural_options, add_replay_options, export, neural_overrides
+from ._options import (
+    add_neural_options,
+    add_replay_options,
+    check_out_dir,
+    export,
+    neural_overrides,
+)
 
 
 def add_parser(commands: Any) -> None:
@@ -45,10 +51,12 @@ def run(args: argparse.Namespace) -> int:
     from ..catalog import load_robot
     from ..paper import reproduce
 
+    overrides = neural_overrides(args)
+    check_out_dir(args.out)
     report = reproduce(
         scenarios=args.scenarios, seed=args.seed, duration=args.duration, dt=args.dt,
         substeps=args.substeps, integrator=args.integrator,
-        neural_overrides=neural_overrides(args), out=args.out,
+        neural_overrides=overrides, out=args.out,
         figures=not args.no_figures, progress=not args.quiet)
     if report.interrupted is not None:
         print(f"error: {report.interrupted}; partial results in {args.out}",

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ._options import check_outputs, export
+from ._options import check_html, check_outputs, export
 
 
 def add_parser(commands: Any) -> None:
@@ -26,6 +26,7 @@ def run(args: argparse.Namespace) -> int:
     """Load the run, export it."""
     from ..rollout import Rollout
 
+    check_html(args.html)
     check_outputs([args.html], [args.npz])
     export(Rollout.load(args.npz), None, args.html, args.fps, args.npz.stem, args.package_dir)
     return 0

@@ -12,6 +12,8 @@ from ._exit import TABLE, run_exit_status
 from ._options import (
     add_replay_options,
     add_run_options,
+    check_html,
+    check_out_dir,
     check_outputs,
     export,
     robot_from_args,
@@ -44,17 +46,20 @@ def run(args: argparse.Namespace) -> int:
     from ..runs import RunResult, execute
 
     out: Path = args.out
+    check_html(args.html)
     if args.html:
         check_outputs([out / "run.npz", out / "summary.json", out / "run.png", args.html],
                       [args.urdf] if args.urdf else [])
     robot = robot_from_args(args)
+    spec = spec_from_args(args)
+    check_out_dir(out)
 
     def save(result: RunResult) -> None:
         result.rollout.save(out / "run.npz")
         write_json(out / "summary.json", result.summary)
 
     with sigterm_as_interrupt():
-        result = execute(robot, spec_from_args(args),
+        result = execute(robot, spec,
                          progress=not args.quiet, checkpoint=save,
                          checkpoint_every=args.checkpoint_every)
     save(result)

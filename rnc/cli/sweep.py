@@ -42,6 +42,7 @@ def add_parser(commands: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run or resume the study, print one line per setting."""
     from .. import sweep
+    from ._options import check_out_dir
 
     overrides = {name: getattr(args, name) for name in (
         "robot", "seeds", "duration", "random_draws", "batch_size", "reference",
@@ -50,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
                  if v is not None}
     spec = (sweep.SweepSpec.from_toml(args.config, **overrides) if args.config
             else sweep.SweepSpec(**overrides))
+    check_out_dir(args.out)
     with _ProgressBar(args.quiet) as progress:
         rows = sweep.run_sweep(spec, args.out, workers=args.workers,
                                scheduler=args.scheduler, progress=progress)
