@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -260,8 +261,8 @@ class Rollout:
             raise RunFileError(f"no such run file: {path}")
         try:
             return cls._read(path)
-        except (OSError, ValueError, KeyError, TypeError, EOFError,
-                zipfile.BadZipFile) as error:
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile,
+                zlib.error) as error:
             raise RunFileError(f"{path}: not a run file written by rnc ({error})") from error
 
     @classmethod
