@@ -482,20 +482,34 @@ class _Checker:
         for child, parent in parent_of.items():
             children.setdefault(parent, []).append(child)
 
-        def mass(link: str, depth: int = 0) -> float:
-            if link not in links:
-                return 0.0
+        def own(link: str) -> float:
             inertial = links[link].find("inertial")
             element = inertial.find("mass") if inertial is not None else None
-            own = 0.0
-            if element is not None:
-                try:
-                    own = max(float(element.get("value", "0")), 0.0)
-                except ValueError:
-                    own = 0.0
-            if depth > len(links):
-                return own
-            return own + sum(mass(c, depth + 1) for c in children.get(link, ()))
+            try:
+                return max(float(element.get("value", "0")), 0.0) if element is not None \
+                    else 0.0
+            except ValueError:
+                return 0.0
+
+        # Each link's mass with everything below it, bottom-up over a breadth-first order
+        # (no recursion: a 500-link chain is within the caps); a cycle is met only once.
+        order, seen = [], set()
+        queue = [link for link in links if link not in parent_of]
+        while queue:
+            link = queue.pop()
+            if link in seen or link not in links:
+                continue
+            seen.add(link)
+            order.append(link)
+            queue.extend(children.get(link, ()))
+        below = {link: own(link) for link in links}
+        for link in reversed(order):
+            parent = parent_of.get(link)
+            if parent in below:
+                below[parent] += below[link]
+
+        def mass(link: str) -> float:
+            return below.get(link, 0.0)
 
         for child, joint in joint_of.items():
             if joint.get("type") != "fixed" and child in links and not mass(child) > 0:

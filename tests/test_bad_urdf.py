@@ -139,3 +139,13 @@ def test_mesh_size_cap(tmp_path):
     (tmp_path / "arm.urdf").write_text(text)
     with pytest.raises(UrdfValidationError, match="2000 bytes, more than the cap of 1000"):
         Robot.from_urdf(tmp_path / "arm.urdf", limits=UrdfLimits(max_mesh_bytes=1000))
+
+
+def test_a_long_chain_within_the_caps_loads(tmp_path):
+    """500 links (cap 512), 60 of them driven: the gate walks it without recursion."""
+    path = _chain(tmp_path / "long.urdf", 500, "fixed")
+    path.write_text(path.read_text().replace('type="fixed"', 'type="revolute"', 60))
+    start = time.perf_counter()
+    robot = Robot.from_urdf(path)
+    assert robot.nv == 60 and len(robot.link_names) >= 500
+    assert time.perf_counter() - start < 2.0
