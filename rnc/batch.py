@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from . import metrics
+from . import _signals, metrics
 from .controllers.neural import NeuralConfig, NeuralKernel
 from .disturbances import LoadChange, LoadSchedule, TorqueNoise
 from .exceptions import ConfigError, UnknownNameError
@@ -203,8 +203,10 @@ def run_batch(
             # Stopped members keep their last finite state: nothing of theirs spreads.
             q = np.where(guard.active[:, None], q_next, q)
             v = np.where(guard.active[:, None], v_next, v)
-            if bar is not None and k % 256 == 0:
-                bar.update(k - bar.n)
+            if k % 256 == 0:
+                _signals.poll()
+                if bar is not None:
+                    bar.update(k - bar.n)
     if bar is not None:
         bar.close()
     final_error = np.abs(measured - loop.references.goal)

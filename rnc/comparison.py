@@ -29,6 +29,12 @@ class Comparison:
     robot: str
     results: dict[str, RunResult]
 
+    @property
+    def interrupted(self) -> str | None:
+        """Why the comparison stopped early, or None."""
+        last = list(self.results.values())[-1].rollout
+        return last.stop_reason if last.interrupted else None
+
     def rows(self) -> list[dict[str, Any]]:
         """One row of scalars per controller, and the RMS of U_NC - RNEA(reference) [N m]."""
         rows = []
@@ -88,8 +94,14 @@ class Comparison:
 
 def compare(robot: Robot, spec: RunSpec, controllers: Sequence[str] | None = None, *,
             progress: bool = False) -> Comparison:
-    """Run ``spec`` with each controller (default: every registered one)."""
-    names = list(controllers or CONTROLLERS)
-    return Comparison(robot.name, {
-        name: execute(robot, replace(spec, controller=name), progress=progress)
-        for name in names})
+    """Run ``spec`` with each controller (default: every registered one).
+
+    An interrupted run (Ctrl-C, SIGTERM) ends the comparison there: the runs so far are
+    returned, the last one partial (:attr:`Comparison.interrupted`).
+    """
+    results = {}
+    for name in controllers or CONTROLLERS:
+        results[name] = execute(robot, replace(spec, controller=name), progress=progress)
+        if results[name].rollout.interrupted:
+            break
+    return Comparison(robot.name, results)

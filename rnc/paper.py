@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 from ._io import write_figure, write_json
-from ._signals import sigterm_as_interrupt
 from .catalog import PAPER_Q0, PAPER_QREF, load_robot
 from .plant import Integrator
 from .rollout import Rollout
@@ -117,8 +116,7 @@ def reproduce(
         start = time.perf_counter()
         spec = case.run_spec(duration=duration, dt=dt, seed=seed, substeps=substeps,
                              integrator=integrator, neural_overrides=neural_overrides or {})
-        with sigterm_as_interrupt():
-            result = execute(robot, spec, progress=progress, label=case.name)
+        result = execute(robot, spec, progress=progress, label=case.name)
         summary = result.summary
         summary["wall_time_s"] = time.perf_counter() - start
         summary["paper"] = {"E_U": case.paper_e_u, "final_U": list(case.paper_final_u)}

@@ -100,7 +100,8 @@ class Plant:
         if self.config.gravity is not None:
             self.robot.gravity = self.config.gravity
         for change in self.config.load_changes:
-            self.robot.link_mass(change.link)  # fail now, not mid-run, on an unknown link
+            # Fail now, not mid-run: an unknown link, or one whose inertia cannot scale.
+            self.robot.copy().set_link_mass(change.link, change.mass)
         self.model = self.robot.model
         self.data = self.model.createData()
         self.q = self._vector(q0, "q0", self.robot.neutral())

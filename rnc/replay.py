@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _signals
 from ._io import write_atomic
 from .exceptions import ReplayError, RncError
 from .robot import Robot
@@ -307,6 +308,7 @@ def _animate(viewer: Any, rollout: Rollout, rows: np.ndarray, fps: float, arm: A
 
     animation = meshcat.animation.Animation(default_framerate=fps)
     for frame, row in enumerate(rows):
+        _signals.poll()  # a long export stops at Ctrl-C; nothing is written until the end
         with animation.at_frame(viewer, frame) as target:
             for visualizer, q in ((arm, rollout.q[row]), (shadow, rollout.q_ref[row])):
                 if visualizer is None:

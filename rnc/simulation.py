@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _signals
 from .controllers.controller import Controller
 from .exceptions import ConfigError, SingularJacobianError, UnknownNameError
 from .metrics import TOLERANCE
@@ -102,6 +103,8 @@ def simulate(
     last_checkpoint = time.monotonic()
     try:
         for k in range(steps):
+            if _signals.pending is not None:
+                _signals.poll()
             t = plant.t
             q, v = plant.q.copy(), plant.v.copy()
             q_ref, v_ref, a_ref = reference(t)
@@ -130,14 +133,16 @@ def simulate(
                     bar.update(log.rows - bar.n)
                 if checkpoint is not None and (
                         time.monotonic() - last_checkpoint >= config.checkpoint_every):
-                    checkpoint(log.snapshot())
+                    with _signals.deferred():
+                        checkpoint(log.snapshot())
                     last_checkpoint = time.monotonic()
     except KeyboardInterrupt as interrupt:
         log.stop("interrupted", f"interrupted ({interrupt or 'Ctrl-C'}) at t = {plant.t:.4f} s")
     finally:
         if bar is not None:
             bar.close()
-    return log.snapshot()
+    with _signals.deferred():  # a second Ctrl-C must not lose what the first kept
+        return log.snapshot()
 
 
 class _Log:

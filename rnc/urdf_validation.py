@@ -493,7 +493,8 @@ class _Checker:
 
         # Each link's mass with everything below it, bottom-up over a breadth-first order
         # (no recursion: a 500-link chain is within the caps); a cycle is met only once.
-        order, seen = [], set()
+        order: list[str] = []
+        seen: set[str] = set()
         queue = [link for link in links if link not in parent_of]
         while queue:
             link = queue.pop()
@@ -504,9 +505,9 @@ class _Checker:
             queue.extend(children.get(link, ()))
         below = {link: own(link) for link in links}
         for link in reversed(order):
-            parent = parent_of.get(link)
-            if parent in below:
-                below[parent] += below[link]
+            above = parent_of.get(link)
+            if above is not None and above in below:
+                below[above] += below[link]
 
         def mass(link: str) -> float:
             return below.get(link, 0.0)

@@ -13,9 +13,10 @@ import traceback
 from collections.abc import Sequence
 from typing import NoReturn
 
+from .. import _signals
 from ..exceptions import RncError
 from . import bench, compare, paper, replay, robots, run, sweep
-from ._exit import INTERNAL_ERROR, SIGINT, TABLE, USER_ERROR
+from ._exit import INTERNAL_ERROR, TABLE, USER_ERROR
 
 SUBCOMMANDS = (paper, robots, run, replay, sweep, bench, compare)
 
@@ -50,7 +51,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     args = get_argument_parser().parse_args(argv)
     try:
-        return int(args.handler(args))
+        with _signals.handled(), _signals.deferred():
+            return int(args.handler(args))
     except RncError as error:
         if args.debug:
             traceback.print_exc()
@@ -64,9 +66,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The machine said no (disk full, read-only, no permission): the user can act on it.
         print(f"error: {error.strerror}: {error.filename or ''}".rstrip(": "), file=sys.stderr)
         return USER_ERROR
-    except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
-        return SIGINT
+    except KeyboardInterrupt as error:
+        print(f"error: interrupted ({error or 'Ctrl-C'})", file=sys.stderr)
+        return _signals.exit_status(error)
     except Exception as error:  # the CLI boundary: report instead of a bare traceback
         return _internal(error, args.debug)
 

@@ -42,7 +42,7 @@ def add_parser(commands: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run, save, print one line."""
     from .._io import write_figure, write_json
-    from .._signals import exit_status, sigterm_as_interrupt
+    from .._signals import exit_status
     from ..runs import RunResult, execute
 
     out: Path = args.out
@@ -58,8 +58,7 @@ def run(args: argparse.Namespace) -> int:
         result.rollout.save(out / "run.npz")
         write_json(out / "summary.json", result.summary)
 
-    with sigterm_as_interrupt():
-        result = execute(robot, spec,
+    result = execute(robot, spec,
                          progress=not args.quiet, checkpoint=save,
                          checkpoint_every=args.checkpoint_every)
     save(result)

@@ -10,6 +10,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from .. import _signals
 from .._io import jsonable, write_json
 from ..catalog import load_robot
 from ..controllers import get_controller
@@ -151,14 +152,31 @@ def _execute(jobs: Sequence[Job], workers: int, scheduler: Any) -> Iterable[list
     if workers <= 1:
         for job in jobs:
             yield run_job(job)
+            _signals.poll()
         return
     import concurrent.futures
     import multiprocessing
 
     context = multiprocessing.get_context("spawn")
-    with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
-        local = [pool.submit(run_job, job) for job in jobs]
-        for finished in concurrent.futures.as_completed(local):
-            yield finished.result()
-
-
+    pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=context)
+    try:
+        waiting = {pool.submit(run_job, job) for job in jobs}
+        while waiting:
+            # Wake up to look for Ctrl-C / SIGTERM: the command holds them (rnc._signals).
+            done, waiting = concurrent.futures.wait(
+                waiting, timeout=0.2, return_when=concurrent.futures.FIRST_COMPLETED)
+            for finished in done:
+                yield finished.result()
+            _signals.poll()
+    except BaseException:
+        # Stop the workers now: waiting for their batches would outlive the signal, and
+        # leaving them would orphan them. The pool keeps its processes in a private
+        # mapping, which shutdown() clears: take them first.
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        for process in processes:
+            process.join(timeout=5)
+        raise
+    pool.shutdown()
