@@ -34,7 +34,7 @@ from .references import (
 )
 from .robot import Robot
 from .rollout import Rollout
-from .simulation import ON_LIMIT, SimulationConfig, simulate
+from .simulation import ON_LIMIT, SimulationConfig, check_memory, simulate
 from .tuning import DesignTask, GainDesign, get_design
 
 REFERENCES = ("quintic", "step", "sine")
@@ -276,6 +276,8 @@ def prepare(robot: Robot, spec: RunSpec, plans: dict[RunSpec, Any] | None = None
             or a bad parameter.
     """
     q0, q_ref = _poses(robot, spec)
+    if spec.duration is not None:  # before any work: a log that cannot fit is refused now
+        check_memory(round(spec.duration / spec.dt) + 1, robot.nv)
     noise = np.asarray(spec.noise, dtype=float)
     if noise.ndim > 1 or noise.size not in (1, robot.nv):
         raise ConfigError(f"noise needs one amplitude or {robot.nv} (joints "
@@ -328,11 +330,14 @@ def _plan(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
                                       limits.effort if effort is None else effort,
                                       limits.velocity)
     reference = make_reference(spec, q0, q_ref, move_time)
-    checked = spec.duration or (DEFAULT_DURATION if move_time is None else move_time + FIT_TAIL)
+    # The peak torque comes with the move (or the step) and the first transient.
+    checked = min(spec.duration or np.inf,
+                  DEFAULT_DURATION if move_time is None else move_time + FIT_TAIL)
     design = get_design(spec.gains)(DesignTask(robot, q0, reference, checked, probe,
                                                estimate=estimate, effort=effort))
     duration = spec.duration or (DEFAULT_DURATION if move_time is None
                                  else move_time + settling_time_after(design))
+    check_memory(round(duration / spec.dt) + 1, robot.nv)
     return _Plan(reference, move_time, duration, design)
 
 

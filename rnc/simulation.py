@@ -18,6 +18,12 @@ from .references import Reference
 from .robot import JointLimits
 from .rollout import Rollout
 
+#: The largest log a run may allocate [bytes] (``SimulationConfig.max_log_bytes``).
+MAX_LOG_BYTES = 2e9
+#: The shortest wall time between two checkpoints [s]: each rewrites the whole log, so
+#: more frequent ones would make a long run's cost grow with the square of its length.
+MIN_CHECKPOINT_EVERY = 0.25
+
 #: What a velocity or range violation does (``SimulationConfig.on_limit``).
 ON_LIMIT = ("report", "stop")
 
@@ -36,13 +42,17 @@ class SimulationConfig:
         max_torque: |U| beyond this stops the run as diverged [N m].
         progress: show a progress bar on standard error.
         label: text in front of the progress bar.
-        checkpoint_every: wall time between two checkpoints [s].
+        checkpoint_every: wall time between two checkpoints [s], at least
+            :data:`MIN_CHECKPOINT_EVERY`.
         on_limit: ``report`` (default): velocity and range violations are recorded
             (:meth:`Rollout.limits`); ``stop``: the first one stops the run, as a real
             arm's protective stop (status ``limit_stop``).
         tolerance: a run has converged when its error stayed below this over the last
             second [rad]; 1e-2 rad, under which the paper's three cases converge (their
             hard-noise final error is about 1.1e-3 rad).
+        max_log_bytes: the run's log is allocated for every step before the loop; a run
+            that would need more is refused (2 GB: 10 min of a 7-joint arm at 1 kHz takes
+            about 0.5 GB).
     """
 
     duration: float = 10.0
@@ -54,10 +64,14 @@ class SimulationConfig:
     checkpoint_every: float = 5.0
     on_limit: str = "report"
     tolerance: float = TOLERANCE
+    max_log_bytes: float = MAX_LOG_BYTES
 
     def __post_init__(self) -> None:
         if self.on_limit not in ON_LIMIT:
             raise UnknownNameError("on-limit policy", self.on_limit, ON_LIMIT)
+        if not self.checkpoint_every >= MIN_CHECKPOINT_EVERY:
+            raise ConfigError(f"checkpoint_every must be >= {MIN_CHECKPOINT_EVERY} s, got "
+                              f"{self.checkpoint_every}")
         for name in ("duration", "max_position", "max_velocity", "max_torque",
                      "checkpoint_every", "tolerance"):
             value = getattr(self, name)
@@ -95,6 +109,7 @@ def simulate(
     if controller.dof != plant.model.nv:
         raise ConfigError(f"controller has {controller.dof} joints, the plant has "
                           f"{plant.model.nv}")
+    check_memory(steps, plant.model.nv, config.max_log_bytes)
     log = _Log(plant, steps, config.tolerance)
     names = plant.robot.joint_names
     limits = plant.robot.joint_limits
@@ -158,7 +173,9 @@ class _Log:
         self.arrays = {name: np.full((steps, d), np.nan) for name in self.NAMES}
         self.t = np.full(steps, np.nan)
         self.lyapunov = np.full(steps, np.nan)
+        self.model_torques = {name: np.full((steps, d), np.nan) for name in ("u_rob", "tau_ref")}
         self.rows = 0
+        self.modelled = 0
         self.status: str = "completed"
         self.reason: str | None = None
 
@@ -192,12 +209,16 @@ class _Log:
         """
         n, plant = self.rows, self.plant
         limits = plant.robot.joint_limits
-        rows = np.arange(n)
-        arrays = {name: values[:n].copy() for name, values in self.arrays.items()}
-        arrays["u_rob"] = plant.inverse_dynamics_along(
-            rows, arrays["q"], arrays["v"], arrays["a"]) - arrays["disturbance"]
-        arrays["tau_ref"] = plant.inverse_dynamics_along(
-            rows, arrays["q_ref"], arrays["v_ref"], arrays["a_ref"])
+        # Only the rows added since the last snapshot: checkpoints stay linear in the run.
+        new = np.arange(self.modelled, n)
+        log = self.arrays
+        self.model_torques["u_rob"][new] = plant.inverse_dynamics_along(
+            new, log["q"][new], log["v"][new], log["a"][new]) - log["disturbance"][new]
+        self.model_torques["tau_ref"][new] = plant.inverse_dynamics_along(
+            new, log["q_ref"][new], log["v_ref"][new], log["a_ref"][new])
+        self.modelled = n
+        arrays = {name: values[:n].copy()
+                  for name, values in (*log.items(), *self.model_torques.items())}
         return Rollout(
             t=self.t[:n].copy(), lyapunov=self.lyapunov[:n].copy(), **arrays,
             joint_names=tuple(plant.robot.joint_names), dt=plant.config.dt,
@@ -206,6 +227,24 @@ class _Log:
             robot=plant.robot.description(), effort_limit=plant.effort_limit,
             velocity_limit=limits.velocity, lower_limit=limits.lower,
             upper_limit=limits.upper, tolerance=self.tolerance)
+
+
+#: Arrays of (steps, joints) float64 the log holds, and of (steps,).
+_LOG_ARRAYS, _LOG_SERIES = len(_Log.NAMES) + 2, 2
+
+
+def check_memory(steps: int, d: int, budget: float = MAX_LOG_BYTES) -> None:
+    """Refuse a run whose log would not fit the budget, before allocating it.
+
+    Raises:
+        ConfigError: naming the bytes, the budget and what to change.
+    """
+    need = 8.0 * steps * (_LOG_ARRAYS * d + _LOG_SERIES)
+    if need > budget:
+        raise ConfigError(
+            f"the run's log needs {need / 1e9:.1f} GB ({steps} steps x {d} joints), more "
+            f"than the budget of {budget / 1e9:.1f} GB (SimulationConfig.max_log_bytes); "
+            "shorten --duration or lengthen --dt")
 
 
 def limit_reason(q: np.ndarray, v: np.ndarray, limits: JointLimits, names: list[str],

@@ -31,6 +31,9 @@ def _error(capsys):
     (["--noise", "1e300"], "gain design failed"),
     (["--dt", "0"], "dt must be > 0"),
     (["--qref=9,0,0"], "outside its range"),
+    (["--duration", "100000"], "needs 30.4 GB (100000001 steps x 3 joints)"),  # 8 B x 38
+    (["--dt", "1e-7", "--duration", "10"], "more than the budget"),
+    (["--checkpoint-every", "1e-6"], "checkpoint_every must be >= 0.25"),
 ])
 def test_run_refuses_bad_values_before_the_work(tmp_path, capsys, argv, message):
     out = tmp_path / "out"
@@ -152,8 +155,8 @@ def test_replay_fuzz_never_crashes(tmp_path_factory, data):
 
 def test_a_checkpoint_says_it_is_partial(tmp_path):
     saved = []
-    execute(load_robot("table1"), RunSpec(reference="step", gains="paper", duration=2.0),
+    execute(load_robot("ur5"), RunSpec(duration=10.0),
             checkpoint=lambda result: saved.append(result.rollout.save(tmp_path / "c.npz")),
-            checkpoint_every=1e-9)
+            checkpoint_every=0.25)
     assert saved
     assert Rollout.load(saved[-1]).status == "interrupted"
