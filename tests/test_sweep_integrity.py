@@ -4,8 +4,10 @@ import fcntl
 import time
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from rnc.exceptions import ConfigError, UnknownNameError
+from rnc.exceptions import ConfigError, RncError, UnknownNameError
 from rnc.sweep import MAX_RUNS, SweepSpec, read_rows, run_sweep, summarise
 from rnc.sweep.spec import run_id
 
@@ -94,3 +96,41 @@ def test_run_ids_are_stable():
     setting = spec.settings()[0]
     assert run_id(spec, setting, 0) == run_id(SweepSpec(**TINY), dict(setting), 0)
     assert run_id(spec, setting, 0) != run_id(spec, setting, 1)
+
+
+VALUES = st.one_of(st.none(), st.booleans(), st.integers(-10**12, 10**12),
+                   st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
+                   st.lists(st.one_of(st.integers(-5, 5), st.floats(-10, 10), st.text(max_size=4)),
+                            max_size=3))
+
+
+@settings(max_examples=150, deadline=None)
+@given(values=st.dictionaries(st.sampled_from(
+    ["robot", "seeds", "duration", "noise", "payload", "gains", "dt", "hidden", "controller",
+     "random_draws", "batch_size", "reference", "noise_range", "payload_range"]), VALUES,
+    max_size=4))
+def test_any_toml_values_are_accepted_or_refused_clearly(tmp_path_factory, values):
+    """Whatever a [sweep] table holds, the spec is made or refused with an RncError."""
+    path = tmp_path_factory.mktemp("toml") / "s.toml"
+    lines = ["[sweep]"]
+    for key, value in values.items():
+        if value is not None:
+            lines.append(f"{key} = {_toml(value)}")
+    path.write_text("\n".join(lines) + "\n")
+    try:
+        SweepSpec.from_toml(path)
+    except RncError:
+        pass
+
+
+def _toml(value):
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return {float("inf"): "inf", float("-inf"): "-inf"}.get(value, repr(value)) \
+            if value == value else "nan"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return str(value)
