@@ -171,11 +171,30 @@ def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
             ax_vel.plot(t, rollout.v[rows, j], color=color, linewidth=0.9, label=name)
         ax_gap.plot(t, rollout.u_nc[rows, j] - rollout.tau_ref[rows, j], color=color,
                     linewidth=0.8, label=name)
+    ax_q.set_ylabel("joint angle [rad]")
+    _outside_legend(ax_q, "dotted: reference")
+    _limit_panels(ax_u, ax_vel, rollout, t, rows, many)
+    ax_gap.set_ylabel("U_NC - RNEA(ref) [N m]")
+    _outside_legend(ax_gap)
+    lyapunov = rollout.lyapunov[rows]
+    lyapunov = np.where(lyapunov > 0, lyapunov, np.nan)
+    ax_v.semilogy(t, lyapunov, color="k", linewidth=0.8)
+    ax_v.set_ylabel("Lyapunov V (eq. 9)")
+    ax_v.set_xlabel("time [s]")
+    for ax in (ax_q, ax_u, ax_vel, ax_gap, ax_v):
+        ax.grid(True, alpha=0.3)
+    status = rollout.status + (f": {rollout.stop_reason}" if rollout.stop_reason else "")
+    fig.suptitle(" ".join(part for part in (title, f"({status})") if part))
+    return fig
+
+
+def _limit_panels(ax_u: Any, ax_vel: Any, rollout: Rollout, t: np.ndarray, rows: slice,
+                  many: bool) -> None:
+    """The torque and velocity panels' limits: lines or normalised curves, saturation."""
+    names = rollout.joint_names
     spans = _saturated_spans(rollout.t, rollout.u, rollout.effort_limit)
     _shade(ax_u, spans)
     shaded = "\nred: |U| >= limit" if spans else ""
-    ax_q.set_ylabel("joint angle [rad]")
-    _outside_legend(ax_q, "dotted: reference")
     if many:
         limited = _draw_normalised(ax_u, t, rollout.u[rows], rollout.effort_limit, names,
                                    "N m")
@@ -186,25 +205,13 @@ def plot_rollout(rollout: Rollout, title: str = "") -> Figure:
                                    names, "rad/s")
         ax_vel.set_ylabel("velocity / velocity limit")
         _outside_legend(ax_vel, "v / velocity limit" + ("\ndashed: +/-1" if limited else ""))
-    else:
-        limited = _draw_limit_lines(ax_u, rollout.effort_limit)
-        ax_u.set_ylabel("torque [N m]")
-        _outside_legend(ax_u, ("long dashes:\n+/- effort limit" + shaded) if limited else None)
-        limited = _draw_limit_lines(ax_vel, rollout.velocity_limit)
-        ax_vel.set_ylabel("velocity [rad/s]")
-        _outside_legend(ax_vel, "long dashes:\n+/- velocity limit" if limited else None)
-    ax_gap.set_ylabel("U_NC - RNEA(ref) [N m]")
-    _outside_legend(ax_gap)
-    lyapunov = rollout.lyapunov[rows]
-    lyapunov = np.where(lyapunov > 0, lyapunov, np.nan)
-    ax_v.semilogy(t, lyapunov, color="k", linewidth=0.8)
-    ax_v.set_ylabel("Lyapunov V (eq. 9)")
-    ax_v.set_xlabel("time [s]")
-    for ax in (ax_q, ax_u, ax_vel, ax_gap, ax_v):
-        ax.grid(True, alpha=0.3)
-    status = "diverged: " + (rollout.stop_reason or "") if rollout.diverged else ""
-    fig.suptitle(" ".join(part for part in (title, status) if part))
-    return fig
+        return
+    limited = _draw_limit_lines(ax_u, rollout.effort_limit)
+    ax_u.set_ylabel("torque [N m]")
+    _outside_legend(ax_u, ("long dashes:\n+/- effort limit" + shaded) if limited else None)
+    limited = _draw_limit_lines(ax_vel, rollout.velocity_limit)
+    ax_vel.set_ylabel("velocity [rad/s]")
+    _outside_legend(ax_vel, "long dashes:\n+/- velocity limit" if limited else None)
 
 
 def plot_comparison(rollouts: dict[str, Rollout], title: str = "") -> Figure:

@@ -111,8 +111,7 @@ def simulate(
                           f"{plant.model.nv}")
     check_memory(steps, plant.model.nv, config.max_log_bytes)
     log = _Log(plant, steps, config.tolerance)
-    names = plant.robot.joint_names
-    limits = plant.robot.joint_limits
+    names, limits = plant.robot.joint_names, plant.robot.joint_limits
     applied = None
     bar = _progress_bar(steps, config)
     last_checkpoint = time.monotonic()
@@ -135,13 +134,7 @@ def simulate(
             plant.step(u)
             applied = plant.last_applied
             log.record(k, t, q, v, u, controller, q_ref, v_ref, a_ref)
-            if log.stop("diverged", (
-                    divergence_reason(plant.q, config.max_position, "position q", names, plant.t)
-                    or divergence_reason(plant.v, config.max_velocity, "velocity v", names,
-                                         plant.t))):
-                break
-            if config.on_limit == "stop" and log.stop("limit_stop", limit_reason(
-                    plant.q, plant.v, limits, names, plant.t)):
+            if log.stop(*_state_verdict(plant, config, limits)):
                 break
             if k % 256 == 0:
                 if bar is not None:
@@ -245,6 +238,17 @@ def check_memory(steps: int, d: int, budget: float = MAX_LOG_BYTES) -> None:
             f"the run's log needs {need / 1e9:.1f} GB ({steps} steps x {d} joints), more "
             f"than the budget of {budget / 1e9:.1f} GB (SimulationConfig.max_log_bytes); "
             "shorten --duration or lengthen --dt")
+
+
+def _state_verdict(plant: Plant, config: SimulationConfig, limits: JointLimits
+                   ) -> tuple[str, str | None]:
+    """Whether the plant's new state ends the run: diverged, or at a limit to stop on."""
+    names, t = plant.robot.joint_names, plant.t
+    reason = (divergence_reason(plant.q, config.max_position, "position q", names, t)
+              or divergence_reason(plant.v, config.max_velocity, "velocity v", names, t))
+    if reason or config.on_limit != "stop":
+        return "diverged", reason
+    return "limit_stop", limit_reason(plant.q, plant.v, limits, names, t)
 
 
 def limit_reason(q: np.ndarray, v: np.ndarray, limits: JointLimits, names: list[str],

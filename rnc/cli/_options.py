@@ -113,20 +113,9 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float,
                         help="t_f [s] (default: a quintic's move time plus the design's "
                              "settling time, printed; 10 s for step and sine)")
-    parser.add_argument("--effort-limits", type=_effort_limits, default=1.0,
-                        metavar="urdf|none|SCALE",
-                        help="the actuators saturate at the URDF's effort limits (urdf, the "
-                             "default), at SCALE times them, or never (none)")
-    parser.add_argument("--on-limit", choices=["report", "stop"], default="report",
-                        help="a velocity or range violation is reported, or stops the run "
-                             "like a protective stop (default: %(default)s)")
-    parser.add_argument("--tolerance", type=float, default=1e-2,
-                        help="converged: the error stays below this over the last second "
-                             "[rad] (default: %(default)s)")
-    parser.add_argument("--allow-outside-limits", action="store_true",
-                        help="accept q0 and q_ref outside the joint ranges")
     parser.add_argument("--dt", type=float, default=1e-3,
                         help="control period [s] (default: %(default)s)")
+    _add_limit_options(parser)
     parser.add_argument("--noise", type=floats, default=0.0,
                         help="torque noise amplitude A_WN [N m], one or one per joint "
                              "(default: %(default)s)")
@@ -143,6 +132,22 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-figures", action="store_true")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     add_neural_options(parser)
+
+
+def _add_limit_options(parser: argparse.ArgumentParser) -> None:
+    """The actuators, the joint limits and the verdict."""
+    parser.add_argument("--effort-limits", type=_effort_limits, default=1.0,
+                        metavar="urdf|none|SCALE",
+                        help="the actuators saturate at the URDF's effort limits (urdf, the "
+                             "default), at SCALE times them, or never (none)")
+    parser.add_argument("--on-limit", choices=["report", "stop"], default="report",
+                        help="a velocity or range violation is reported, or stops the run "
+                             "like a protective stop (default: %(default)s)")
+    parser.add_argument("--tolerance", type=float, default=1e-2,
+                        help="converged: the error stays below this over the last second "
+                             "[rad] (default: %(default)s)")
+    parser.add_argument("--allow-outside-limits", action="store_true",
+                        help="accept q0 and q_ref outside the joint ranges")
 
 
 def spec_from_args(args: argparse.Namespace) -> Any:
