@@ -287,12 +287,14 @@ def prepare(robot: Robot, spec: RunSpec, plans: dict[RunSpec, Any] | None = None
                                noise=TorqueNoise(spec.noise, seed=noise_seed),
                                load_changes=spec.loads,
                                effort_limit_scale=spec.effort_limit_scale)
+    effort = (None if spec.effort_limit_scale is None
+              else effort_limits(robot, spec.effort_limit_scale))
     key = spec.design_key()
     plan = (plans or {}).get(key)
     if plan is None:
         try:
             with np.errstate(over="raise", invalid="raise"):
-                plan = _plan(robot, spec, q0, q_ref, plant_config)
+                plan = _plan(robot, spec, q0, q_ref, plant_config, effort)
         except (np.linalg.LinAlgError, FloatingPointError, OverflowError) as error:
             # Extreme inputs (a 100 s period, 1e300 N m of noise, 1e-12 kg links) leave the
             # identification or the design nothing finite to work with.
@@ -305,20 +307,16 @@ def prepare(robot: Robot, spec: RunSpec, plans: dict[RunSpec, Any] | None = None
     design = plan.design
     if spec.neural_overrides:
         design = replace(design, neural=replace(design.neural, **dict(spec.neural_overrides)))
-    effort = (None if spec.effort_limit_scale is None
-              else effort_limits(robot, spec.effort_limit_scale))
     return Prepared(spec, q0, q_ref, plan.reference, plant_config, design, weight_seed,
                     plan.duration, plan.move_time, effort)
 
 
 def _plan(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
-          plant_config: PlantConfig) -> _Plan:
+          plant_config: PlantConfig, effort: np.ndarray | None) -> _Plan:
     """The move (timed from the limits when asked), the gains that fit it, t_f."""
     probe = replace(plant_config, load_changes=(),
                     noise=TorqueNoise(spec.noise, seed=spec.identification_seed))
     limits = robot.joint_limits
-    effort = (None if spec.effort_limit_scale is None
-              else effort_limits(robot, spec.effort_limit_scale))
     estimate, move_time = None, spec.move_time
     if spec.reference == "quintic" and move_time is None:
         if spec.gains == "model":
