@@ -191,7 +191,8 @@ def run_batch(
             measured = q
             u = loop.kernel.step(t, q, v, q_ref, v_ref, applied)
             guard.check(u, "torque U", max_torque, t)
-            applied = np.where(guard.active[:, None], np.clip(u, -loop.effort, loop.effort), 0.0)
+            applied = np.where(guard.active[:, None],
+                               np.minimum(np.maximum(u, -loop.effort), loop.effort), 0.0)
             acceleration = loop.accelerate(q, v, applied, disturbance)
             u_rob = (loop.payloads.rnea(q, v, acceleration) - disturbance) if compute_e_u else None
             loop.online.add(k, q, v, q - q_ref, u, applied, guard.active, u_rob)

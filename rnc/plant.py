@@ -113,6 +113,7 @@ class Plant:
         self.applied_changes: list[tuple[int, str, float]] = []
         self._noise_rng = self.config.noise.generator() if self.config.noise else None
         self.effort_limit = effort_limits(self.robot, self.config.effort_limit_scale)
+        self._effort_low = -self.effort_limit
         self.last_applied = np.zeros(self.model.nv)
         self.last_disturbance = np.zeros(self.model.nv)
         self.last_acceleration = np.zeros(self.model.nv)
@@ -144,7 +145,8 @@ class Plant:
         for change in self._schedule.due(self.t, self.config.dt):
             self.robot.set_link_mass(change.link, change.mass)
             self.applied_changes.append((self.steps, change.link, change.mass))
-        tau = self.last_applied = np.clip(tau, -self.effort_limit, self.effort_limit)
+        tau = self.last_applied = np.minimum(np.maximum(tau, self._effort_low),
+                                             self.effort_limit)
         if self.config.noise is not None and self._noise_rng is not None:
             self.last_disturbance = self.config.noise.sample(self._noise_rng, self.model.nv)
             tau = tau + self.last_disturbance

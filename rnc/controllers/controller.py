@@ -83,8 +83,9 @@ class Controller(abc.ABC):
             q, v, q_ref, v_ref, a_ref, u_applied = self._inputs(
                 q=q, v=v, q_ref=q_ref, v_ref=v_ref, a_ref=a_ref, u_applied=u_applied)
         u = self.torque(float(t), q, v, q_ref, v_ref, a_ref, u_applied)
-        if self.effort_limit is not None:
-            u = np.clip(u, -self.effort_limit, self.effort_limit)
+        limit = self.effort_limit
+        if limit is not None:
+            u = np.minimum(np.maximum(u, -limit), limit)
         return u
 
     @abc.abstractmethod
@@ -101,7 +102,10 @@ class Controller(abc.ABC):
         arrays = []
         total = 0.0
         for name, value in values.items():
-            array = np.zeros(self.dof) if value is None else np.asarray(value, dtype=float)
+            if value is None:  # an optional input not given: zeros, nothing to check
+                arrays.append(np.zeros(self.dof))
+                continue
+            array = np.asarray(value, dtype=float)
             if array.shape != (self.dof,):
                 raise ConfigError(f"{name} must have {self.dof} values, got shape {array.shape}")
             total += array.sum()

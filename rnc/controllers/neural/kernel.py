@@ -148,16 +148,17 @@ class NeuralKernel:
         u_nc, h = network_output(self.w1, self.w2, x)
         phi = q - q_ref
         u, e = control_torque(u_nc, self.lambda1, self.lambda2, phi, v - v_ref)
-        command = u if self.effort_limit is None else np.clip(
-            u, -self.effort_limit, self.effort_limit)
+        command = u if self.effort_limit is None else np.minimum(
+            np.maximum(u, -self.effort_limit), self.effort_limit)
         previous = self.u_prev
         if self.anti_windup:
             # The law sees what the actuators apply (eq. 18's e and the U_dot estimate);
             # e is recomputed only where the command saturated, so that an unsaturated run
             # is the paper's law to the last bit.
-            saturated = command != u
-            if saturated.any():
-                u, e = command, np.where(saturated, command - u_nc, e)
+            if self.effort_limit is not None:
+                saturated = command != u
+                if saturated.any():
+                    u, e = command, np.where(saturated, command - u_nc, e)
             if u_applied is not None:
                 previous = u_applied
         if not first:
