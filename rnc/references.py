@@ -10,6 +10,9 @@ import numpy as np
 
 from .exceptions import ConfigError
 
+#: The references a run can follow, by name (``RunSpec.reference``); the first is the default.
+REFERENCES = ("quintic", "step", "sine")
+
 
 class Reference(abc.ABC):
     """A desired joint trajectory."""

@@ -26,6 +26,7 @@ from .identification import identify_inertia
 from .metrics import TOLERANCE
 from .plant import INTEGRATORS, Integrator, Plant, PlantConfig, effort_limits
 from .references import (
+    REFERENCES,
     QuinticReference,
     Reference,
     SineReference,
@@ -36,8 +37,6 @@ from .robot import Robot
 from .rollout import Rollout
 from .simulation import ON_LIMIT, SimulationConfig, check_memory, simulate
 from .tuning import DesignTask, GainDesign, get_design
-
-REFERENCES = ("quintic", "step", "sine")
 
 #: t_f of a step or sine run when none is given [s].
 DEFAULT_DURATION = 10.0

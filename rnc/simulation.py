@@ -134,7 +134,7 @@ def simulate(
             plant.step(u)
             applied = plant.last_applied
             log.record(k, t, q, v, u, controller, q_ref, v_ref, a_ref)
-            if log.stop(*_state_verdict(plant, config, limits)):
+            if log.stop(*_state_verdict(plant, config, limits, names)):
                 break
             if k % 256 == 0:
                 if bar is not None:
@@ -240,10 +240,10 @@ def check_memory(steps: int, d: int, budget: float = MAX_LOG_BYTES) -> None:
             "shorten --duration or lengthen --dt")
 
 
-def _state_verdict(plant: Plant, config: SimulationConfig, limits: JointLimits
-                   ) -> tuple[str, str | None]:
+def _state_verdict(plant: Plant, config: SimulationConfig, limits: JointLimits,
+                   names: list[str]) -> tuple[str, str | None]:
     """Whether the plant's new state ends the run: diverged, or at a limit to stop on."""
-    names, t = plant.robot.joint_names, plant.t
+    t = plant.t
     reason = (divergence_reason(plant.q, config.max_position, "position q", names, t)
               or divergence_reason(plant.v, config.max_velocity, "velocity v", names, t))
     if reason or config.on_limit != "stop":

@@ -31,17 +31,19 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .controllers.gains import gain_matrix
 from .controllers.neural import NeuralConfig
 from .exceptions import ConfigError, lookup
-from .identification import InertiaEstimate, identify_inertia
-from .plant import Plant, PlantConfig
 from .references import Reference
-from .robot import Robot
+
+if TYPE_CHECKING:  # the designs import them when they run: `rnc --help` stays light
+    from .identification import InertiaEstimate
+    from .plant import PlantConfig
+    from .robot import Robot
 
 #: Bandwidths tried, fastest first [rad/s].
 BANDWIDTHS = (40.0, 30.0, 25.0, 20.0, 15.0, 10.0, 7.0, 5.0, 3.0, 2.0)
@@ -419,6 +421,9 @@ class DesignTask:
 
     def identify(self) -> InertiaEstimate:
         """The identification at q0 (model-free): the run's, or one made now."""
+        from .identification import identify_inertia
+        from .plant import Plant
+
         if self.estimate is not None:
             return self.estimate
         probe = Plant(self.robot, replace(self.plant_config, load_changes=()), q0=self.q0)

@@ -92,7 +92,7 @@ def robot_from_args(args: argparse.Namespace) -> Any:
 
 def add_run_options(parser: argparse.ArgumentParser) -> None:
     """The arm, the task, the disturbances, the gains and the outputs of one run."""
-    from ..runs import REFERENCES
+    from ..references import REFERENCES
     from ..tuning import GAIN_DESIGNS
 
     add_robot_options(parser)
