@@ -149,7 +149,8 @@ def simulate(
     finally:
         if bar is not None:
             bar.close()
-    with _signals.deferred():  # a second Ctrl-C must not lose what the first kept
+    # Under the command's policy (rnc._signals) a second Ctrl-C waits for this snapshot.
+    with _signals.deferred():
         return log.snapshot()
 
 

@@ -126,7 +126,8 @@ def check_urdf(
             f"not a URDF: the root element is <{root.tag}>, expected <robot>"])
     checker = _Checker(path, [Path(p) for p in package_dirs], limits, set(locked))
     summary = checker.run(root)
-    summary.xml = data.decode("utf-8")
+    # The tree the gate read, as text: whatever the file's declared encoding.
+    summary.xml = ET.tostring(root, encoding="unicode")
     return summary
 
 
@@ -626,15 +627,21 @@ def mesh_reference_problems(mesh: Path, roots: Sequence[str]) -> list[str]:
 
 def _referenced(name: str, folder: Path, roots: Sequence[str], what: str,
                 must_exist: bool) -> str | None:
-    """The problem with a file a mesh names relative to ``folder``, or None."""
+    """The problem with a file a mesh names relative to ``folder``, or None.
+
+    Loaders differ on percent-escapes (meshcat opens the name as written, others decode
+    it), so both readings must stay inside the roots.
+    """
     if urlparse(name).scheme or name.startswith("file:"):
         return f"{what} {name!r} is a URL; name files by relative paths"
-    real = os.path.realpath(folder / unquote(name))
-    if not _inside(real, roots):
-        return (f"{what} {name!r} resolves to {real}, outside the URDF's folder and the "
-                "package folders")
-    if must_exist and not os.path.isfile(real):
-        return f"{what} {name!r} not found (looked at {real})"
+    for real in dict.fromkeys((os.path.realpath(folder / name),
+                               os.path.realpath(folder / unquote(name)))):
+        if not _inside(real, roots):
+            return (f"{what} {name!r} resolves to {real}, outside the URDF's folder and "
+                    "the package folders")
+    literal = os.path.realpath(folder / name)
+    if must_exist and not os.path.isfile(literal):
+        return f"{what} {name!r} not found (looked at {literal})"
     return None
 
 

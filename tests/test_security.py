@@ -207,3 +207,31 @@ def test_outputs_follow_the_umask(tmp_path, umask, mode):
         os.umask(previous)
     assert path.stat().st_mode & 0o777 == mode
     assert json.loads(path.read_text()) == {"a": 1}
+
+
+def test_percent_escapes_cannot_climb_out(world):
+    """A folder literally named a%2Fb%2F...%2Fj: decoded it is ten folders, as written one.
+    Ten ".." then stay inside for a reader that decodes (a decoy is there) and climb to "/"
+    for meshcat, which opens the name as written and would embed the canary."""
+    root, outside = world
+    deep = "%2F".join("abcdefghij")
+    (root / "meshes" / deep).mkdir()
+    rest = str(outside / "canary.png").lstrip("/")
+    decoy = root / "meshes" / rest
+    decoy.parent.mkdir(parents=True)
+    decoy.write_bytes(b"decoy")
+    image = f"{deep}/" + "../" * 10 + rest
+    assert os.path.realpath(root / "meshes" / image) == str(outside / "canary.png")
+    _dae_with_image(root, image)
+    with pytest.raises(UrdfValidationError, match="outside"):
+        Robot.from_urdf(_arm_with_mesh(root, "meshes/part.dae"))
+
+
+def test_a_urdf_in_another_encoding_is_read_as_declared(tmp_path):
+    text = TABLE1_URDF.read_text().replace('<?xml version="1.0" encoding="utf-8"?>', "")
+    text = text.replace('name="table1_arm"', 'name="bras_t\u00e9"')
+    path = tmp_path / "latin.urdf"
+    path.write_bytes(b'<?xml version="1.0" encoding="ISO-8859-1"?>\n'
+                     + text.lstrip().encode("latin-1"))
+    robot = Robot.from_urdf(path)
+    assert robot.name == "bras_t\u00e9" and robot.nv == 3
