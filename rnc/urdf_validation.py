@@ -42,12 +42,16 @@ class UrdfLimits:
         max_links: most links (Pinocchio's parser recurses once per link).
         max_dof: most actuated joints (Pinocchio's data needs about 64 nv^3 bytes).
         max_mesh_bytes: largest mesh file.
+        max_visuals: most <visual> elements: Pinocchio's geometry parser grows with their
+            cube (measured: 1000 boxes 0.3 s, 2000 2.8 s, 4000 35 s), and every replay
+            builds the geometry.
     """
 
     max_file_bytes: int = 10_000_000
     max_links: int = 512
     max_dof: int = 64
     max_mesh_bytes: int = 100_000_000
+    max_visuals: int = 1000
 
 
 @dataclass
@@ -160,6 +164,12 @@ class _Checker:
                 f"{len(links)} links, more than the cap of {self.limits.max_links} (deep "
                 "chains crash Pinocchio's recursive parser); raise UrdfLimits.max_links "
                 "if the arm is genuine"])
+        visuals = len(root.findall("link/visual"))
+        if visuals > self.limits.max_visuals:
+            raise UrdfTooLargeError(self.path, [
+                f"{visuals} <visual> elements, more than the cap of "
+                f"{self.limits.max_visuals} (Pinocchio's geometry parser grows with their "
+                "cube); merge them into meshes or raise UrdfLimits.max_visuals"])
         link_names = self._names(links, "link")
         joint_names = self._names(joints, "joint")
         summary.links = link_names

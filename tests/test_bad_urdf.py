@@ -149,3 +149,20 @@ def test_a_long_chain_within_the_caps_loads(tmp_path):
     robot = Robot.from_urdf(path)
     assert robot.nv == 60 and len(robot.link_names) >= 500
     assert time.perf_counter() - start < 2.0
+
+
+def test_too_many_visuals_are_refused_before_pinocchio(tmp_path):
+    """Pinocchio's geometry parser grows with the cube of the visuals (4000 boxes: 35 s).
+
+    1001 boxes and the Table 1 arm's own 4 visuals.
+    """
+    boxes = "".join(f'<visual><origin xyz="{i * 1e-3} 0 0"/><geometry>'
+                    '<box size="0.01 0.01 0.01"/></geometry></visual>' for i in range(1001))
+    path = tmp_path / "boxes.urdf"
+    path.write_text(TABLE1_URDF.read_text().replace('<link name="link3">',
+                                                    '<link name="link3">' + boxes, 1))
+    start = time.perf_counter()
+    with pytest.raises(UrdfTooLargeError, match="1005 <visual> elements, more than the cap"):
+        Robot.from_urdf(path)
+    assert time.perf_counter() - start < 2.0
+    assert Robot.from_urdf(path, limits=UrdfLimits(max_visuals=2000)).nv == 3
