@@ -6,8 +6,7 @@ OK = 0
 INTERNAL_ERROR = 1
 USER_ERROR = 2
 NOT_CONVERGED = 3
-SIGINT = 130
-SIGTERM = 143
+# 130 and 143 (SIGINT, SIGTERM) come from rnc._signals.exit_status.
 
 #: The table ``rnc --help`` prints.
 TABLE = """exit status:
