@@ -116,7 +116,7 @@ def check_urdf(
             f"the file has {size} bytes, more than the cap of {limits.max_file_bytes}; "
             "raise UrdfLimits.max_file_bytes if it is genuine"])
     data = path.read_bytes()
-    if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+    if _declares_entities(data):
         raise UrdfValidationError(path, [
             "the file declares a DOCTYPE or entities, which rnc refuses (they can expand "
             "without bound and Pinocchio and yourdfpy read them differently); remove them"])
@@ -611,6 +611,12 @@ _MTL_FILE_KEYWORDS = ("map_ka", "map_kd", "map_ks", "map_ke", "map_ns", "map_d",
                       "bump", "disp", "decal", "refl", "norm", "map_pr", "map_pm", "map_ps")
 
 
+def _declares_entities(data: bytes) -> bool:
+    """Whether an XML file has a DOCTYPE or an entity, in any encoding XML allows."""
+    return any(word.encode(encoding) in data for word in ("<!DOCTYPE", "<!ENTITY")
+               for encoding in ("utf-8", "utf-16-le", "utf-16-be", "utf-32-le", "utf-32-be"))
+
+
 def _inside(real: str, roots: Sequence[str]) -> bool:
     return any(real == r or real.startswith(r + os.sep) for r in roots)
 
@@ -657,7 +663,7 @@ def _referenced(name: str, folder: Path, roots: Sequence[str], what: str,
 
 def _dae_problems(mesh: Path, roots: Sequence[str]) -> list[str]:
     data = mesh.read_bytes()
-    if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+    if _declares_entities(data):
         return ["the Collada file declares a DOCTYPE or entities, which rnc refuses"]
     try:
         root = ET.fromstring(data)

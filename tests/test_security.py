@@ -235,3 +235,15 @@ def test_a_urdf_in_another_encoding_is_read_as_declared(tmp_path):
                      + text.lstrip().encode("latin-1"))
     robot = Robot.from_urdf(path)
     assert robot.name == "bras_t\u00e9" and robot.nv == 3
+
+
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-be", "utf-32"])
+def test_entities_are_refused_in_any_encoding(tmp_path, encoding):
+    """A DOCTYPE hidden by UTF-16 or UTF-32 (zero bytes between its letters) is still seen."""
+    body = TABLE1_URDF.read_text().replace('<?xml version="1.0" encoding="utf-8"?>', "")
+    text = (f'<?xml version="1.0" encoding="{encoding.upper()}"?>\n'
+            '<!DOCTYPE robot [<!ENTITY a "aaaaaaaaaa">]>\n' + body.lstrip())
+    path = tmp_path / "hidden.urdf"
+    path.write_bytes(text.encode(encoding))
+    with pytest.raises(UrdfValidationError, match="DOCTYPE or entities"):
+        Robot.from_urdf(path)
