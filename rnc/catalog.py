@@ -21,8 +21,22 @@ from .robot import STANDARD_GRAVITY, Robot
 
 ERD_DISTRIBUTION = "example-robot-data"
 
-#: Folder of the URDFs shipped with rnc (the repository's ``robots/``).
-ROBOTS_DIR = Path(__file__).resolve().parents[1] / "robots"
+def _robots_dir() -> Path:
+    """The folder of the URDFs shipped with rnc.
+
+    ``rnc/robots`` in an installed wheel, the repository's ``robots/`` in a clone or an
+    editable install.
+    """
+    here = Path(__file__).resolve().parent
+    for folder in (here / "robots", here.parent / "robots"):
+        if (folder / "table1_arm.urdf").is_file():
+            return folder
+    return here.parent / "robots"
+
+
+#: Folder of the URDFs shipped with rnc (the repository's ``robots/``, in a wheel
+#: ``rnc/robots``).
+ROBOTS_DIR = _robots_dir()
 
 #: The paper's 3-DOF arm (Table 1).
 TABLE1_URDF = ROBOTS_DIR / "table1_arm.urdf"

@@ -175,3 +175,20 @@ def test_so101_is_not_refused_its_gripper_locks():
     robot = Robot.from_urdf(_refused_path("so101"), package_dirs=[example_robot_data_share()],
                             lock_joints=["gripper"])
     assert "gripper" not in robot.joint_names and robot.nv == 5
+
+
+def test_every_package_and_the_table1_urdf_are_shipped():
+    """pyproject lists the packages by hand (robots/ ships as rnc/robots): none forgotten."""
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+    from pathlib import Path
+
+    import rnc
+
+    root = Path(rnc.__file__).parent
+    config = tomllib.loads((root.parent / "pyproject.toml").read_text())["tool"]["setuptools"]
+    on_disk = {".".join(p.parent.relative_to(root.parent).parts)
+               for p in root.rglob("__init__.py")}
+    assert set(config["packages"]) == on_disk | {"rnc.robots"}
+    assert config["package-dir"]["rnc.robots"] == "robots"
+    assert config["package-data"]["rnc.robots"] == ["*.urdf"]
+    assert TABLE1_URDF.is_file() and TABLE1_URDF.parent.name == "robots"
