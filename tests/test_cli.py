@@ -203,3 +203,12 @@ def test_internal_errors_exit_1_with_a_short_report(tmp_path, capsys, monkeypatc
     assert main(["--debug", "run", "--robot", "table1", "--out", str(tmp_path),
                  "--quiet"]) == 1
     assert "Traceback" in capsys.readouterr().err
+
+
+def test_paper_exits_0_when_every_case_converges(tmp_path, capsys):
+    """The full 10 s cases converge (error below 1e-2 rad over the last second): exit 0."""
+    out = tmp_path / "paper"
+    assert main(["paper", "--out", str(out), "--quiet", "--no-figures"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert {s["status"] for s in summary["scenarios"].values()} == {"converged"}
+    assert "(converged" in capsys.readouterr().out
