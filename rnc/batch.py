@@ -455,14 +455,9 @@ class _OnlineMetrics:
                 "limits": [self._limits(b, counted[b, 0]) for b in range(len(settled))]}
 
     def _limits(self, b: int, counted: float) -> dict[str, list[float | None]]:
-        def ratio(peak: np.ndarray, limit: np.ndarray) -> list[float | None]:
-            return [float(p / lim) if np.isfinite(lim) else None
-                    for p, lim in zip(peak, limit, strict=True)]
-
-        return {"peak_effort_ratio": ratio(self.peaks["u"][b], self.effort[b]),
-                "saturated_share": (self.saturated[b] / counted).tolist(),
-                "peak_velocity_ratio": ratio(self.peaks["v"][b], self.limits.velocity),
-                "range_excursion_rad": self.peaks["excursion"][b].tolist()}
+        return metrics.limit_figures(self.peaks["u"][b], self.saturated[b] / counted,
+                                     self.peaks["v"][b], self.peaks["excursion"][b],
+                                     self.effort[b], self.limits.velocity)
 
 
 def _progress_bar(steps: int, size: int, progress: bool) -> Any:

@@ -114,25 +114,45 @@ def limit_report(u: np.ndarray, v: np.ndarray, q: np.ndarray, effort: np.ndarray
         upper: upper position limits [rad] (inf: none).
 
     Returns:
-        ``peak_effort_ratio`` (max |U| / effort, None without a limit),
-        ``saturated_share`` (share of steps with |U| above the limit),
-        ``peak_velocity_ratio`` (max |v| / velocity limit, None without one) and
-        ``range_excursion_rad`` (how far q went past its range, 0 if never).
+        :func:`limit_figures` of the run's peaks.
     """
-    def ratio(peak: np.ndarray, limit: np.ndarray) -> list[float | None]:
-        return [float(p / lim) if np.isfinite(lim) and lim > 0 else None
-                for p, lim in zip(peak, limit, strict=True)]
-
     u, v, q = np.abs(np.asarray(u)), np.abs(np.asarray(v)), np.asarray(q)
     if len(q) == 0:
         nothing: list[float | None] = [None] * len(effort)
         return {"peak_effort_ratio": nothing, "saturated_share": nothing,
                 "peak_velocity_ratio": nothing, "range_excursion_rad": nothing}
     excursion = np.maximum(np.maximum(q - upper, lower - q).max(axis=0), 0.0)
-    return {"peak_effort_ratio": ratio(u.max(axis=0), effort),
-            "saturated_share": np.mean(u >= effort, axis=0).tolist(),
-            "peak_velocity_ratio": ratio(v.max(axis=0), velocity),
-            "range_excursion_rad": excursion.tolist()}
+    return limit_figures(u.max(axis=0), np.mean(u >= effort, axis=0), v.max(axis=0),
+                         excursion, effort, velocity)
+
+
+def limit_figures(peak_u: np.ndarray, at_limit: np.ndarray, peak_v: np.ndarray,
+                  excursion: np.ndarray, effort: np.ndarray, velocity: np.ndarray
+                  ) -> dict[str, list[float | None]]:
+    """The limit report from a run's per-joint peaks (a log's, or a batch's online ones).
+
+    Args:
+        peak_u: max |U| [N m].
+        at_limit: share of steps with |U| at or above the effort limit.
+        peak_v: max |v| [rad/s].
+        excursion: how far q went past its range [rad].
+        effort: effort limits [N m] (inf: none).
+        velocity: velocity limits [rad/s] (inf: none).
+
+    Returns:
+        ``peak_effort_ratio`` (max |U| / effort, None without a limit),
+        ``saturated_share`` (share of steps at the limit), ``peak_velocity_ratio``
+        (max |v| / velocity limit, None without one) and ``range_excursion_rad`` (0 if
+        never past).
+    """
+    def ratio(peak: np.ndarray, limit: np.ndarray) -> list[float | None]:
+        return [float(p / lim) if np.isfinite(lim) and lim > 0 else None
+                for p, lim in zip(peak, limit, strict=True)]
+
+    return {"peak_effort_ratio": ratio(peak_u, effort),
+            "saturated_share": np.asarray(at_limit, dtype=float).tolist(),
+            "peak_velocity_ratio": ratio(peak_v, velocity),
+            "range_excursion_rad": np.asarray(excursion, dtype=float).tolist()}
 
 
 def scalar_metrics(summary: dict[str, Any]) -> dict[str, Any]:

@@ -212,8 +212,8 @@ class Plant:
         return out
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
-        """G(q) of the model in force now [N m]."""
-        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+        """G(q) of the model in force now (the payload applied so far) [N m]."""
+        return self.robot.gravity_torque(q)
 
     def _vector(self, value: Sequence[float] | np.ndarray | None, name: str,
                 default: np.ndarray) -> np.ndarray:
