@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import abc
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,11 +44,6 @@ class StepReference(Reference):
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """See :meth:`Reference.__call__` (the arrays are read-only)."""
         return self._values  # type: ignore[attr-defined]
-
-
-def step_reference(target: Sequence[float]) -> StepReference:
-    """A :class:`StepReference` to ``target`` [rad]."""
-    return StepReference(tuple(float(x) for x in target))
 
 
 def _vector(value: tuple[float, ...], name: str) -> np.ndarray:
