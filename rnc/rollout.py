@@ -197,6 +197,7 @@ class Rollout:
         if len(self.t) == 0:
             return {**head, "partial": True, "steps": 0}
         increases = self.lyapunov_increases()
+        settling = self.settling_time()
         return {
             **head,
             "duration_s": self.duration,
@@ -205,8 +206,8 @@ class Rollout:
             "max_error_last_second_rad": self.max_error(1.0),
             "rms_error_rad": self.rms_error().tolist(),
             "rms_error_last_second_rad": self.rms_error(1.0).tolist(),
-            "settling_time_s": self.settling_time(),
-            **self._move_metrics(),
+            "settling_time_s": settling,
+            **self._move_metrics(settling),
             "E_U": self.e_u(),
             "final_U": self.u[-1].tolist(),
             "effort_rms_N_m": float(np.sqrt(np.mean(np.sum(self.u * self.u, axis=1)))),
@@ -222,14 +223,13 @@ class Rollout:
             "lyapunov_increase_fraction": increases / max(len(self.t) - 1, 1),
         }
 
-    def _move_metrics(self) -> dict[str, Any]:
+    def _move_metrics(self, settling: float | None) -> dict[str, Any]:
         """For a reference that moves: tracking RMS during the move, settling after it."""
         end = self.move_end
         if end <= self.t[0]:
             return {"move_end_s": None, "tracking_rms_during_move_rad": None,
                     "settling_after_move_s": None}
         during = self.t <= end
-        settling = self.settling_time()
         return {"move_end_s": end,
                 "tracking_rms_during_move_rad": metrics.rms(self.error, during).tolist(),
                 "settling_after_move_s": None if settling is None else max(settling - end, 0.0)}
