@@ -1,7 +1,10 @@
 """Benchmarks: the Pinocchio floor, the controller step, the closed loop, the batch engine.
 
 Absolute times depend on the machine; the ratios to the floor measured in the same run are
-the figures that count. ``rnc bench`` and ``scripts/bench.py`` print them.
+the figures that count. ``rnc bench`` and ``scripts/bench.py`` print them, with the kernel
+that ran the neural law (``numba`` or ``numpy``, :mod:`rnc.controllers.neural.kernel`) and
+what its first call cost (compiling, or loading numba's disk cache), which the timed
+figures leave out.
 """
 
 from __future__ import annotations
@@ -53,14 +56,18 @@ def bench_robot(robot: Robot, steps: int = 2000, batch_steps: int = 200,
         threads: worker threads of the batch engine.
 
     Returns:
-        The figures, keyed as printed by :func:`table`.
+        The figures, keyed as printed by :func:`table`; ``kernel`` names the neural law's
+        kernel and ``kernel_first_call`` what building it cost in this process (see
+        :func:`warm_up`).
     """
     from .tuning import design_gains
 
     q0, q_ref = _poses(robot)
     dt = 1e-3
     design = design_gains(robot.mass_matrix(q0), dt)
+    kernel = warm_up(robot.nv, design.neural)
     figures: dict[str, Any] = {
+        **kernel,
         "aba_call_us": _aba_call_us(robot, q0, steps),
         "floor_pdg_loop_us_per_step": _floor_loop_us(robot, q0, q_ref, design, steps, dt),
         "nc_step_us": _controller_step_us(robot, q0, q_ref, design, steps, dt),
@@ -77,6 +84,31 @@ def bench_robot(robot: Robot, steps: int = 2000, batch_steps: int = 200,
         / figures["floor_pdg_loop_us_per_step"],
     }
     return figures
+
+
+def warm_up(dof: int, neural: Any) -> dict[str, Any]:
+    """Build the neural kernels the figures use, so that no timing includes compiling them.
+
+    Args:
+        dof: joints.
+        neural: the controller's :class:`~rnc.controllers.neural.NeuralConfig`.
+
+    Returns:
+        ``kernel``: ``numba`` or ``numpy``; ``kernel_reason``: why numpy, or None;
+        ``kernel_first_call``: per compiled variant, the seconds its first call took in
+        this process and whether numba's disk cache held it (``hit``) or it was compiled
+        (``miss``); empty for numpy.
+    """
+    from .controllers.neural import NeuralController, NeuralKernel
+    from .controllers.neural.kernel import kernel_report
+
+    NeuralController(dof, neural)  # one arm, as timed (no effort limits)
+    # The batched engine's (effort limits always: inf where none).
+    NeuralKernel.from_configs(dof, [neural], strict=False, effort_limit=np.full((1, dof),
+                                                                               np.inf))
+    report = kernel_report()
+    return {"kernel": report["kernel"], "kernel_reason": report["reason"],
+            "kernel_first_call": report["compile"]}
 
 
 def _aba_call_us(robot: Robot, q0: np.ndarray, steps: int) -> float:
@@ -217,9 +249,20 @@ def run(robots: Sequence[str] = ROBOTS, **kwargs: Any) -> dict[str, dict[str, An
     return {name: bench_robot(load_robot(name), **kwargs) for name in robots}
 
 
+def kernel_line(figures: dict[str, Any]) -> str:
+    """Which kernel ran the neural law, and what its first call cost (not timed above)."""
+    if figures.get("kernel") != "numba":
+        return f"neural kernel: numpy ({figures.get('kernel_reason')})"
+    calls = figures.get("kernel_first_call") or {}
+    first = "; ".join(f"{name} {entry['seconds']:.2f} s (disk cache {entry['cache']})"
+                      for name, entry in calls.items())
+    return f"neural kernel: numba; first call, compiling or loading, not in the figures: {first}"
+
+
 def table(results: dict[str, dict[str, Any]]) -> str:
-    """The figures as a text table."""
-    lines = [f"{'robot':8s} {'aba':>7s} {'floor':>7s} {'nc step':>8s} {'loop':>7s} "
+    """The figures as a text table, after the kernel that ran."""
+    lines = [kernel_line(next(iter(results.values()))) if results else "",
+             f"{'robot':8s} {'aba':>7s} {'floor':>7s} {'nc step':>8s} {'loop':>7s} "
              f"{'step/aba':>9s} {'loop/floor':>10s}  batch ns/arm-step (N=...)"]
     for name, f in results.items():
         batch = ", ".join(f"{n}: {v:.0f}" for n, v in f["batch_ns_per_arm_step"].items())

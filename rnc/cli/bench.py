@@ -17,6 +17,9 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--threads", type=_threads, default=2,
                         help="threads of the batch engine, 1 to 4x the cores "
                              "(default: %(default)s)")
+    parser.add_argument("--kernel", choices=("auto", "numpy", "numba"), default=None,
+                        help="the neural law's kernel (default: RNC_NEURAL_KERNEL, else auto: "
+                             "numba when it imports); the output says which ran")
     parser.set_defaults(handler=run)
 
 
@@ -36,6 +39,11 @@ def run(args: argparse.Namespace) -> int:
     """Measure, print."""
     from .. import bench
 
+    if args.kernel is not None:
+        # Every neural kernel of this process (controllers, the batched engine) reads it.
+        from ..controllers.neural.kernel import KERNEL_ENV
+
+        os.environ[KERNEL_ENV] = args.kernel
     results = bench.run(args.robots, threads=args.threads)
     print(json.dumps(results, indent=2) if args.json else bench.table(results))
     return 0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 from ...exceptions import ConfigError
@@ -14,28 +16,44 @@ class NeuralController(Controller):
     """The robust neural controller (eqs. 5, 8, 9, 16, 18, 19), blind to the robot's model.
 
     It sees the time, the measured joint positions and velocities and the reference; it
-    never sees a model. The law itself is :class:`NeuralKernel` (one arm).
+    never sees a model. The law itself is :class:`NeuralKernel` (one arm). With the compiled
+    kernel, :meth:`step` is the kernel's (:meth:`CompiledKernel.checked_stepper`): the
+    checks of :meth:`Controller.step` run compiled with the law, and any input they refuse
+    takes :meth:`Controller.step` itself, so that the results and the errors are the same.
 
     Args:
         dof: number of actuated joints d.
         config: the law's constants.
         effort_limit: the actuators' torque limits [N m] (actuator data, not a model),
             or None if unknown.
+        kernel: ``auto``, ``numpy`` or ``numba``: which kernel runs the law
+            (:mod:`~rnc.controllers.neural.kernel`); None: ``RNC_NEURAL_KERNEL``, else
+            ``auto`` (numba when it imports).
     """
 
     def __init__(self, dof: int, config: NeuralConfig | None = None,
-                 effort_limit: float | np.ndarray | None = None) -> None:
+                 effort_limit: float | np.ndarray | None = None,
+                 kernel: str | None = None) -> None:
         if int(dof) != dof or dof < 1:
             raise ConfigError(f"dof must be a whole number >= 1, got {dof}")
         self.dof = int(dof)
         self.config = config or NeuralConfig()
         self.effort_limit = effort_limit_vector(effort_limit, self.dof)
+        self._kernel_choice = kernel
         self.reset()
 
     def reset(self) -> None:
         """Draw the initial weights again and forget the derivative estimates."""
         self.kernel = NeuralKernel.from_configs(self.dof, self.config,
-                                                effort_limit=self.effort_limit)
+                                                effort_limit=self.effort_limit,
+                                                kernel=self._kernel_choice)
+        # The compiled kernel checks the step's inputs itself, as Controller.step does: its
+        # step then stands in for Controller.step on this instance (numpy: Controller.step).
+        stepper = getattr(self.kernel, "checked_stepper", None)
+        if stepper is None:
+            self.__dict__.pop("step", None)
+        else:
+            self.__dict__["step"] = stepper(partial(Controller.step, self))
 
     @property
     def w1(self) -> np.ndarray:
@@ -59,7 +77,11 @@ class NeuralController(Controller):
 
     @property
     def feedforward(self) -> np.ndarray:
-        """U_NC of the last step [N m] (the :class:`Controller` name for it)."""
+        """U_NC of the last step [N m] (the :class:`Controller` name for it).
+
+        Not a copy: with the compiled kernel the next step overwrites it (:attr:`u_nc`
+        copies).
+        """
         return self.kernel.u_nc
 
     @property

@@ -1,13 +1,27 @@
 """NeuralKernel: the law's state and one control step, for one arm or a batch (numpy only).
 
-The step composes the functions of :mod:`~rnc.controllers.neural.law` in the paper's
-order; :class:`~rnc.controllers.neural.controller.NeuralController` runs it for one arm
-(arrays without a batch dimension) and :mod:`rnc.batch` for N arms at once (batch first).
+:func:`control_step` composes the functions of :mod:`~rnc.controllers.neural.law` in the
+paper's order; :class:`NeuralKernel` holds the state it advances.
+:class:`~rnc.controllers.neural.controller.NeuralController` runs it for one arm (arrays
+without a batch dimension) and :mod:`rnc.batch` for N arms at once (batch first).
+
+Two kernels run that same source. ``numpy`` runs it as written. ``numba`` (optional: the
+``rnc[fast]`` extra) compiles it, with the law's functions, once per machine: the compiled
+code is cached on disk (numba's cache, next to these sources or in ``NUMBA_CACHE_DIR``),
+so that a later process only loads it. The compiled kernel is chosen whenever numba
+imports; the environment variable ``RNC_NEURAL_KERNEL`` (``auto``, ``numpy`` or
+``numba``), or the ``kernel`` argument of :meth:`NeuralKernel.from_configs` and of the
+controller, forces one. When numba imports but cannot compile the law, the numpy kernel
+runs instead, with a :class:`KernelFallbackWarning`. :func:`kernel_report` tells which
+kernel runs and what compiling or loading it cost.
 """
 
 from __future__ import annotations
 
+import os
+import warnings
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -25,9 +39,94 @@ from .law import (
     weight_rate,
 )
 
+#: The environment variable that picks the kernel: ``auto`` (the default), ``numpy``, ``numba``.
+KERNEL_ENV = "RNC_NEURAL_KERNEL"
+#: The kernels, and ``auto``: numba when it imports, numpy otherwise.
+KERNELS = ("auto", "numpy", "numba")
+
+
+class KernelFallbackWarning(RuntimeWarning):
+    """numba imports but the compiled kernel could not be built: the numpy kernel runs."""
+
+
+def control_step(w1: np.ndarray, w2: np.ndarray, dw1: np.ndarray, dw2: np.ndarray,
+                 u_dot: np.ndarray, x_dot: np.ndarray, x_prev: np.ndarray,
+                 previous: np.ndarray, dt: float, first: bool, q: np.ndarray, v: np.ndarray,
+                 q_ref: np.ndarray, v_ref: np.ndarray, lambda1: np.ndarray,
+                 lambda2: np.ndarray, phi_gain: np.ndarray, phi_gain_inv: np.ndarray,
+                 psi: Any, beta: Any, tau_u: Any, tau_x: Any, damping: Any,
+                 effort_limit: np.ndarray | None, anti_windup: bool) -> tuple[Any, ...]:
+    """One step of the law, on one arm or a batch (the compiled kernel runs this source).
+
+    Integrates the weights over ``dt`` in place (explicit Euler; not on the ``first``
+    step), computes U_NC and U from the new weights (eqs. 8, 5), saturates the command,
+    updates the U_dot and X_dot estimates, and evaluates W_dot (eqs. 16, 18, 19) for the
+    next interval. Shapes and the constants are those of :class:`NeuralKernel`'s
+    attributes.
+
+    Args:
+        w1: hidden weights W1, advanced in place.
+        w2: output weights W2, advanced in place.
+        dw1: W1's rate from the previous step.
+        dw2: W2's rate from the previous step.
+        u_dot: the previous U_dot estimate [N m/s].
+        x_dot: the previous X_dot estimate.
+        x_prev: the previous X = (q, v).
+        previous: the previous U (as commanded, or as applied: anti-windup) [N m].
+        dt: the interval since the previous step [s] (unused on the first).
+        first: no previous step.
+        q: measured positions [rad].
+        v: measured velocities [rad/s].
+        q_ref: reference positions [rad].
+        v_ref: reference velocities [rad/s].
+        lambda1: Lambda1 [N m s/rad].
+        lambda2: Lambda2 [N m/rad].
+        phi_gain: Gamma.
+        phi_gain_inv: Gamma^-1.
+        psi: psi [1/s].
+        beta: the factor on U_dot.
+        tau_u: the U_dot low-pass constant [s].
+        tau_x: the X_dot low-pass constant [s].
+        damping: the pseudo-inverse's damping.
+        effort_limit: the torque limits [N m], or None.
+        anti_windup: see :class:`NeuralConfig`.
+
+    Returns:
+        ``(command, u, x, u_nc, u_dot, x_dot, dw1, dw2, lyapunov)``: the torque to command
+        (within the limits), the U the law saw, X, U_NC, the new estimates, the new rates
+        and V of eq. 9.
+    """
+    x = np.concatenate((q, v), axis=-1)
+    if not first:
+        w1 += dt * dw1
+        w2 += dt * dw2
+    u_nc, h = network_output(w1, w2, x)
+    phi = q - q_ref
+    u, e = control_torque(u_nc, lambda1, lambda2, phi, v - v_ref)
+    if effort_limit is None:
+        command = u
+    else:
+        command = np.minimum(np.maximum(u, -effort_limit), effort_limit)
+        if anti_windup:
+            # The law sees what the actuators apply (eq. 18's e and the U_dot estimate);
+            # e is recomputed only where the command saturated, so that an unsaturated run
+            # is the paper's law to the last bit.
+            saturated = command != u
+            if saturated.any():
+                u, e = command, np.where(saturated, command - u_nc, e)
+    if not first:
+        u_dot = low_pass(u_dot, (u - previous) / dt, dt, tau_u)
+        x_dot = low_pass(x_dot, (x - x_prev) / dt, dt, tau_x)
+    slope = 1.0 - h * h
+    bracket = law_bracket(u_dot, e, input_sensitivity(w1, w2, slope, x_dot), phi, beta, psi,
+                          phi_gain)
+    dw1, dw2 = weight_rate(x, h, slope, w2, bracket, damping)
+    return (command, u, x, u_nc, u_dot, x_dot, dw1, dw2,
+            lyapunov(e, phi, phi_gain_inv, lambda1))
+
 
 class NeuralKernel:
-    """The weights, the derivative estimates and the step of the law.
+    """The weights, the derivative estimates and the step of the law (numpy).
 
     Each step integrates the weights over the interval since the previous step (explicit
     Euler with the measured interval), computes U_NC and U from the new weights (eqs. 8, 5),
@@ -55,7 +154,10 @@ class NeuralKernel:
         w1, w2: the weights now.
         u_nc: U_NC of the last step [N m].
         lyapunov: V of eq. 9 at the last step.
+        name: which kernel this is (``numpy``; ``numba`` for the compiled one).
     """
+
+    name = "numpy"
 
     def __init__(self, w1: np.ndarray, w2: np.ndarray, *, lambda1: ArrayLike,
                  lambda2: ArrayLike, phi_gain: ArrayLike, psi: ArrayLike, damping: ArrayLike,
@@ -77,6 +179,10 @@ class NeuralKernel:
         self.anti_windup = anti_windup
         # J J^T + damping I can only be singular without damping: check only then.
         self._check_rank = strict and not np.all(np.asarray(self.damping) > 0.0)
+        # The step's constants in control_step's order, read once per step.
+        self._constants = (self.lambda1, self.lambda2, self.phi_gain, self.phi_gain_inv,
+                           self.psi, self.beta, self.tau_u, self.tau_x, self.damping,
+                           self.effort_limit, anti_windup)
         d = self.w2.shape[-1]
         batch = self.w1.shape[:-2]
         self.dw1 = np.zeros_like(self.w1)
@@ -91,8 +197,8 @@ class NeuralKernel:
 
     @classmethod
     def from_configs(cls, dof: int, configs: NeuralConfig | Sequence[NeuralConfig],
-                     strict: bool = True, effort_limit: np.ndarray | None = None
-                     ) -> NeuralKernel:
+                     strict: bool = True, effort_limit: np.ndarray | None = None,
+                     kernel: str | None = None) -> NeuralKernel:
         """The kernel of one arm (one config) or of a batch (a sequence, batch first).
 
         Args:
@@ -100,10 +206,13 @@ class NeuralKernel:
             configs: one arm's constants, or each member's.
             strict: see the class.
             effort_limit: the actuators' torque limits, (d,) or (N, d) [N m], or None.
+            kernel: ``auto``, ``numpy`` or ``numba`` (module docstring); None: the
+                ``RNC_NEURAL_KERNEL`` environment variable, else ``auto``.
 
         Raises:
-            ConfigError: bad gains, or a batch whose members differ in hidden size or in
-                anti-windup.
+            ConfigError: bad gains, a batch whose members differ in hidden size or in
+                anti-windup, an unknown kernel, or ``numba`` asked for and numba does not
+                import or compile (``auto`` falls back to numpy then).
         """
         single = isinstance(configs, NeuralConfig)
         batch: list[NeuralConfig] = [configs] if isinstance(configs, NeuralConfig) else [
@@ -123,8 +232,18 @@ class NeuralKernel:
         }
         arrays = {name: np.array(values[0] if single else values, dtype=float)
                   for name, values in fields.items()}
-        return cls(arrays.pop("w1"), arrays.pop("w2"), strict=strict,
-                   effort_limit=effort_limit, anti_windup=batch[0].anti_windup, **arrays)
+        w1, w2 = arrays.pop("w1"), arrays.pop("w2")
+        options: dict[str, Any] = dict(strict=strict, effort_limit=effort_limit,
+                                       anti_windup=batch[0].anti_windup, **arrays)
+        compiled = _compiled_kernel(kernel) if cls is NeuralKernel else None
+        if compiled is not None:
+            made = compiled.build(w1, w2, **options)
+            if made is not None:
+                return made
+            if kernel_choice(kernel) == "numba":
+                raise ConfigError(f"the numba kernel could not be built: "
+                                  f"{_COMPILED['module'].BROKEN}")
+        return cls(w1, w2, **options)
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray,
              v_ref: np.ndarray, u_applied: np.ndarray | None = None) -> np.ndarray:
@@ -137,44 +256,117 @@ class NeuralKernel:
             ConfigError: t did not increase since the previous step.
             SingularJacobianError: J J^T is singular (``strict`` only).
         """
-        x = np.concatenate((q, v), axis=-1)
+        # _interval, _previous and _check inline: this is the numpy kernel's hot path.
         first = self.t_prev is None
-        if not first:
+        if first:
+            dt = 0.0
+        else:
             dt = t - self.t_prev  # type: ignore[operator]
             if not dt > 0.0:
                 raise ConfigError(f"time must increase between steps: {self.t_prev} -> {t}")
-            self.w1 += dt * self.dw1
-            self.w2 += dt * self.dw2
-        u_nc, h = network_output(self.w1, self.w2, x)
-        phi = q - q_ref
-        u, e = control_torque(u_nc, self.lambda1, self.lambda2, phi, v - v_ref)
-        command = u if self.effort_limit is None else np.minimum(
-            np.maximum(u, -self.effort_limit), self.effort_limit)
-        previous = self.u_prev
-        if self.anti_windup:
-            # The law sees what the actuators apply (eq. 18's e and the U_dot estimate);
-            # e is recomputed only where the command saturated, so that an unsaturated run
-            # is the paper's law to the last bit.
-            if self.effort_limit is not None:
-                saturated = command != u
-                if saturated.any():
-                    u, e = command, np.where(saturated, command - u_nc, e)
-            if u_applied is not None:
-                previous = u_applied
-        if not first:
-            self.u_dot = low_pass(self.u_dot, (u - previous) / dt, dt, self.tau_u)
-            self.x_dot = low_pass(self.x_dot, (x - self.x_prev) / dt, dt, self.tau_x)
-        slope = 1.0 - h * h
-        bracket = law_bracket(
-            self.u_dot, e, input_sensitivity(self.w1, self.w2, slope, self.x_dot), phi,
-            beta=self.beta, psi=self.psi, phi_gain=self.phi_gain)
-        self.dw1, self.dw2 = weight_rate(x, h, slope, self.w2, bracket, self.damping)
+        previous = u_applied if self.anti_windup and u_applied is not None else self.u_prev
+        (command, u, x, u_nc, self.u_dot, self.x_dot, self.dw1, self.dw2, lyap) = control_step(
+            self.w1, self.w2, self.dw1, self.dw2, self.u_dot, self.x_dot, self.x_prev,
+            previous, dt, first, q, v, q_ref, v_ref, *self._constants)
         if self._check_rank and not np.isfinite(self.dw2).all():
             raise SingularJacobianError(
                 "dU_NC/dW has lost rank (J J^T singular); set a damping > 0")
-        self.lyapunov = lyapunov(e, phi, self.phi_gain_inv, self.lambda1)
+        self.lyapunov = lyap
         self.t_prev, self.u_prev, self.x_prev, self.u_nc = t, u, x, u_nc
         return command
+
+    def _interval(self, t: float) -> tuple[float, bool]:
+        """(dt, first) of a step at t.
+
+        Raises:
+            ConfigError: t did not increase since the previous step.
+        """
+        if self.t_prev is None:
+            return 0.0, True
+        dt = t - self.t_prev
+        if not dt > 0.0:
+            raise ConfigError(f"time must increase between steps: {self.t_prev} -> {t}")
+        return dt, False
+
+    def _previous(self, u_applied: np.ndarray | None) -> np.ndarray:
+        """The previous torque the law's U_dot estimate differentiates (anti-windup)."""
+        if self.anti_windup and u_applied is not None:
+            return u_applied
+        return self.u_prev
+
+    def _check(self) -> None:
+        """Raise SingularJacobianError when the new rates are NaN (``strict`` only)."""
+        if self._check_rank and not np.isfinite(self.dw2).all():
+            raise SingularJacobianError(
+                "dU_NC/dW has lost rank (J J^T singular); set a damping > 0")
+
+
+def kernel_choice(kernel: str | None = None) -> str:
+    """The kernel asked for: ``kernel``, else ``RNC_NEURAL_KERNEL``, else ``auto``.
+
+    Raises:
+        ConfigError: not one of :data:`KERNELS`.
+    """
+    choice = kernel if kernel is not None else (os.environ.get(KERNEL_ENV) or "auto")
+    choice = choice.strip().lower()
+    if choice not in KERNELS:
+        raise ConfigError(f"kernel must be one of {', '.join(KERNELS)}, got {choice!r} "
+                          f"(argument or {KERNEL_ENV})")
+    return choice
+
+
+_COMPILED: dict[str, Any] = {}  # the compiled module once imported, or why it is not
+
+
+def _compiled_kernel(kernel: str | None) -> Any:
+    """The compiled kernel's class when it is to run, else None (numpy).
+
+    Raises:
+        ConfigError: ``numba`` asked for and numba does not import.
+    """
+    choice = kernel_choice(kernel)
+    if choice == "numpy":
+        return None
+    if "module" not in _COMPILED and "error" not in _COMPILED:
+        try:
+            from . import _compiled
+        except ImportError as error:  # numba absent (or unusable): the numpy kernel
+            _COMPILED["error"] = error
+        except Exception as error:  # numba imports but breaks: say so, run numpy
+            _COMPILED["error"] = error
+            warnings.warn(f"numba failed to import ({error!r}); the neural law runs on "
+                          "numpy", KernelFallbackWarning, stacklevel=3)
+        else:
+            _COMPILED["module"] = _compiled
+    if "module" not in _COMPILED:
+        if choice == "numba":
+            raise ConfigError(f"the numba kernel needs numba (pip install 'rnc[fast]'): "
+                              f"{_COMPILED['error']}")
+        return None
+    return _COMPILED["module"].CompiledKernel
+
+
+def kernel_report(kernel: str | None = None) -> dict[str, Any]:
+    """Which kernel runs now, and what building the compiled one cost in this process.
+
+    Returns:
+        ``kernel``: ``numba`` or ``numpy``; ``reason``: why numpy, when it is;
+        ``compile``: one entry per compiled variant built so far in this process
+        (``seconds``: the first call, compiling or loading the disk cache; ``cache``:
+        ``hit`` when it was loaded from disk, ``miss`` when compiled), empty for numpy.
+    """
+    compiled = _compiled_kernel(kernel)
+    if compiled is None:
+        if kernel_choice(kernel) == "numpy":
+            reason = "numpy asked for"
+        else:
+            reason = f"numba does not import: {_COMPILED.get('error')}"
+        return {"kernel": "numpy", "reason": reason, "compile": {}}
+    module = _COMPILED["module"]
+    if module.BROKEN:
+        return {"kernel": "numpy", "reason": f"numba failed to compile: {module.BROKEN}",
+                "compile": module.compile_report()}
+    return {"kernel": "numba", "reason": None, "compile": module.compile_report()}
 
 
 def _per_arm(value: ArrayLike, vector: bool = True) -> float | np.ndarray:

@@ -1,0 +1,637 @@
+"""The compiled kernel: :func:`.kernel.control_step` and the law of :mod:`.law`, by numba.
+
+Private; :mod:`.kernel` imports it when numba imports (``rnc[fast]``), so the package
+itself needs numpy alone. Nothing of the law is written here: numba compiles the functions
+of :mod:`.law` and :func:`.kernel.control_step` themselves (``register_jitable``), for one
+arm (1-D vectors) and for a batch (2-D, as numpy runs them), and this module adds only
+
+- numba versions of the law's linear-algebra helpers (``law._mv`` and the like): plain
+  loops, for one arm and over a batch (numba's own ``@`` and ``linalg.solve`` would need
+  SciPy's BLAS, and cost more than their arithmetic at these sizes);
+- the plumbing: the kernel's state and constants in three buffers (the kernel's
+  attributes are views of them), the views the step takes and the stores of its results,
+  and the two compiled entry points, one arm and a batch.
+
+The entry points are compiled on their first call, once per machine: ``cache=True``
+keeps them on disk (numba's cache), keyed by a hash of the three source files, so that an
+edit of the law recompiles and a later process only loads them. :func:`compile_report`
+tells what the first call cost in this process. A failure to compile marks the module
+:data:`BROKEN` and the kernels fall back to numpy (:meth:`CompiledKernel.build`).
+
+Against the numpy kernel, from the same state, a step agrees to 1e-12 (relative) in U,
+U_NC, V and the estimates; the weight rates agree to the conditioning of J J^T (as two
+correct routes do) and, at a saturated hidden neuron, to numpy's tanh, which differs from
+the C library's (numba's) in the last bit on some CPUs (AVX-512), amplified by 1/(1-h^2).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Final
+
+import numba
+import numpy as np
+from numba.core import types
+from numba.extending import overload, register_jitable
+
+from . import kernel, law
+from .kernel import KernelFallbackWarning, NeuralKernel
+
+#: Why the compiled kernel cannot run in this process (None: it can).
+BROKEN: str | None = None
+#: numba's error model for everything compiled here: numpy's floating-point semantics (a
+#: division by zero gives inf or NaN, as in the numpy kernel, instead of raising).
+_ERRORS: Final = "numpy"
+
+# --- numba versions of the law's helpers: one arm, or a batch (one leading dimension) ---
+#
+# Each helper has a loop for one arm and one that runs it over the arms: numba compiles
+# the law's functions for one arm (1-D vectors) and for a batch (2-D), as numpy runs them.
+
+
+def _is_scalar(value: Any) -> bool:
+    return isinstance(value, (types.Float, types.Integer))
+
+
+def _ndims(*values: Any) -> tuple[int, ...] | None:
+    """The arrays' ndim, or None when one is not an array."""
+    if not all(isinstance(value, types.Array) for value in values):
+        return None
+    return tuple(value.ndim for value in values)
+
+
+@register_jitable(error_model=_ERRORS)
+def _mv_one(matrix, vector, out):
+    rows, cols = matrix.shape
+    for i in range(rows):
+        total = 0.0
+        for j in range(cols):
+            total += matrix[i, j] * vector[j]
+        out[i] = total
+
+
+@overload(law._mv, jit_options={"error_model": _ERRORS})
+def _mv(matrix, vector):
+    if _ndims(matrix, vector) == (2, 1):
+        def mv(matrix, vector):  # pragma: no cover
+            out = np.empty(matrix.shape[0])
+            _mv_one(matrix, vector, out)
+            return out
+        return mv
+    if _ndims(matrix, vector) == (3, 2):
+        def mv_batch(matrix, vector):  # pragma: no cover
+            count, rows, cols = matrix.shape
+            out = np.empty((count, rows))
+            for b in range(count):
+                for i in range(rows):
+                    total = 0.0
+                    for j in range(cols):
+                        total += matrix[b, i, j] * vector[b, j]
+                    out[b, i] = total
+            return out
+        return mv_batch
+    return None
+
+
+@register_jitable(error_model=_ERRORS)
+def _vm_one(vector, matrix, out):
+    rows, cols = matrix.shape
+    for j in range(cols):
+        total = 0.0
+        for i in range(rows):
+            total += vector[i] * matrix[i, j]
+        out[j] = total
+
+
+@overload(law._vm, jit_options={"error_model": _ERRORS})
+def _vm(vector, matrix):
+    if _ndims(vector, matrix) == (1, 2):
+        def vm(vector, matrix):  # pragma: no cover
+            out = np.empty(matrix.shape[1])
+            _vm_one(vector, matrix, out)
+            return out
+        return vm
+    if _ndims(vector, matrix) == (2, 3):
+        def vm_batch(vector, matrix):  # pragma: no cover
+            count, rows, cols = matrix.shape
+            out = np.empty((count, cols))
+            for b in range(count):
+                for j in range(cols):
+                    total = 0.0
+                    for i in range(rows):
+                        total += vector[b, i] * matrix[b, i, j]
+                    out[b, j] = total
+            return out
+        return vm_batch
+    return None
+
+
+@register_jitable(error_model=_ERRORS)
+def _dot_one(a, b):
+    total = 0.0
+    for i in range(a.shape[0]):
+        total += a[i] * b[i]
+    return total
+
+
+@overload(law._dot, jit_options={"error_model": _ERRORS})
+def _dot(a, b):
+    if _ndims(a, b) == (1, 1):
+        return lambda a, b: _dot_one(a, b)  # pragma: no cover
+    if _ndims(a, b) == (2, 2):
+        def dot_batch(a, b):  # pragma: no cover
+            count, size = a.shape
+            out = np.empty(count)
+            for k in range(count):
+                total = 0.0
+                for i in range(size):
+                    total += a[k, i] * b[k, i]
+                out[k] = total
+            return out
+        return dot_batch
+    return None
+
+
+@register_jitable(error_model=_ERRORS)
+def _mm_one(a, b, out):
+    rows, inner = a.shape
+    for i in range(rows):
+        for j in range(b.shape[1]):
+            total = 0.0
+            for k in range(inner):
+                total += a[i, k] * b[k, j]
+            out[i, j] = total
+
+
+@overload(law._mm, jit_options={"error_model": _ERRORS})
+def _mm(a, b):
+    if _ndims(a, b) == (2, 2):
+        def mm(a, b):  # pragma: no cover
+            out = np.empty((a.shape[0], b.shape[1]))
+            _mm_one(a, b, out)
+            return out
+        return mm
+    if _ndims(a, b) == (3, 3):
+        def mm_batch(a, b):  # pragma: no cover
+            count, rows, inner = a.shape
+            cols = b.shape[2]
+            out = np.empty((count, rows, cols))
+            for n in range(count):
+                for i in range(rows):
+                    for j in range(cols):
+                        total = 0.0
+                        for k in range(inner):
+                            total += a[n, i, k] * b[n, k, j]
+                        out[n, i, j] = total
+            return out
+        return mm_batch
+    return None
+
+
+@overload(law._t, jit_options={"error_model": _ERRORS})
+def _t(matrix):
+    if _ndims(matrix) == (2,):
+        return lambda matrix: matrix.T  # pragma: no cover
+    if _ndims(matrix) == (3,):
+        return lambda matrix: np.transpose(matrix, (0, 2, 1))  # pragma: no cover
+    return None
+
+
+@overload(law._col, jit_options={"error_model": _ERRORS})
+def _col(value):
+    if _is_scalar(value):
+        return lambda value: value  # pragma: no cover
+    if _ndims(value) is not None:
+        return lambda value: value[..., None]  # pragma: no cover
+    return None
+
+
+@overload(law._nan_if_zero, jit_options={"error_model": _ERRORS})
+def _nan_if_zero(value):
+    if _is_scalar(value):
+        return lambda value: np.nan if value == 0.0 else value  # pragma: no cover
+    if _ndims(value) == (1,):
+        return lambda value: np.where(value == 0.0, np.nan, value)  # pragma: no cover
+    return None
+
+
+@register_jitable(error_model=_ERRORS)
+def _eliminate(a, y):
+    """Solve a z = y in place (z in y; a destroyed).
+
+    Gaussian elimination with partial pivoting (LAPACK's gesv does the same); a zero
+    pivot (an exactly singular matrix, where gesv fails) gives NaN, as law._solve.
+    """
+    size = y.shape[0]
+    for k in range(size):
+        pivot = k
+        for i in range(k + 1, size):
+            if abs(a[i, k]) > abs(a[pivot, k]):
+                pivot = i
+        if a[pivot, k] == 0.0:
+            y[:] = np.nan
+            return
+        if pivot != k:
+            for j in range(size):
+                a[k, j], a[pivot, j] = a[pivot, j], a[k, j]
+            y[k], y[pivot] = y[pivot], y[k]
+        for i in range(k + 1, size):
+            factor = a[i, k] / a[k, k]
+            for j in range(k + 1, size):
+                a[i, j] -= factor * a[k, j]
+            y[i] -= factor * y[k]
+    for k in range(size - 1, -1, -1):
+        total = y[k]
+        for j in range(k + 1, size):
+            total -= a[k, j] * y[j]
+        y[k] = total / a[k, k]
+
+
+@overload(law._solve, jit_options={"error_model": _ERRORS})
+def _solve(matrix, rhs):
+    if _ndims(matrix, rhs) == (2, 1):
+        def solve(matrix, rhs):  # pragma: no cover
+            y = rhs.copy()
+            _eliminate(matrix.copy(), y)
+            return y
+        return solve
+    if _ndims(matrix, rhs) == (3, 2):
+        def solve_batch(matrix, rhs):  # pragma: no cover
+            a, y = matrix.copy(), rhs.copy()
+            for k in range(y.shape[0]):
+                _eliminate(a[k], y[k])
+            return y
+        return solve_batch
+    return None
+
+
+# The law's own functions and the step, compiled from their source as they are.
+for _function in (law.network_output, law.control_torque, law.lyapunov, law.low_pass,
+                  law.input_sensitivity, law.law_bracket, law.weight_rate, law._solve_gram,
+                  kernel.control_step):
+    register_jitable(error_model=_ERRORS)(_function)
+
+
+# --- the state and the constants in three buffers ---------------------------------------
+#
+# Per arm, batch first: M (arms, 2n, m) holds W1 and its rate; D (arms, 2m + 4d, d) holds
+# W2, its rate and the four gain matrices; V (arms, 5d + 6) the vectors and the scalars.
+# Each field is a slice of rows, so that the compiled code takes views without reshaping
+# (and a one-arm step passes three arrays, not twenty: numba's call costs ~60 ns each).
+# _one, _batch and CompiledKernel._pack lay them out alike.
+
+#: V's vector fields, in order, and their lengths in units of d.
+VECTORS = (("u_prev", 1), ("u_dot", 1), ("u_nc", 1), ("x_prev", 2), ("x_dot", 2))
+#: V's scalar fields, in order, after the vectors.
+SCALARS = ("lyapunov", "psi", "beta", "tau_u", "tau_x", "damping")
+#: D's gain fields, in order, after W2 and its rate.
+GAINS = ("lambda1", "lambda2", "phi_gain", "phi_gain_inv")
+
+
+@register_jitable(error_model=_ERRORS)
+def _one(mw, dw, vw, effort, d, m, anti_windup, dt, first, q, v, q_ref, v_ref, previous,
+         out):
+    """:func:`.kernel.control_step` on the one arm of the buffers; its results stored."""
+    n = 2 * d
+    w1, dw1 = mw[0, 0:n], mw[0, n:2 * n]
+    w2, dw2 = dw[0, 0:m], dw[0, m:2 * m]
+    at = 2 * m
+    lambda1, lambda2 = dw[0, at:at + d], dw[0, at + d:at + 2 * d]
+    phi_gain, phi_gain_inv = dw[0, at + 2 * d:at + 3 * d], dw[0, at + 3 * d:at + 4 * d]
+    u_prev, u_dot, u_nc = vw[0, 0:d], vw[0, d:2 * d], vw[0, 2 * d:3 * d]
+    x_prev, x_dot = vw[0, 3 * d:3 * d + n], vw[0, 3 * d + n:3 * d + 2 * n]
+    at = 3 * d + 2 * n  # the scalars: V, psi, beta, tau_u, tau_x, damping
+    (command, u, x, new_u_nc, new_u_dot, new_x_dot, new_dw1, new_dw2,
+     lyapunov) = kernel.control_step(
+        w1, w2, dw1, dw2, u_dot, x_dot, x_prev, previous, dt, first, q, v, q_ref, v_ref,
+        lambda1, lambda2, phi_gain, phi_gain_inv, vw[0, at + 1], vw[0, at + 2],
+        vw[0, at + 3], vw[0, at + 4], vw[0, at + 5], effort, anti_windup)
+    out[:] = command
+    u_prev[:] = u
+    x_prev[:] = x
+    u_nc[:] = new_u_nc
+    u_dot[:] = new_u_dot
+    x_dot[:] = new_x_dot
+    dw1[:] = new_dw1
+    dw2[:] = new_dw2
+    vw[0, at] = lyapunov
+
+
+@register_jitable(error_model=_ERRORS)
+def _batch(mw, dw, vw, effort, d, m, anti_windup, dt, first, q, v, q_ref, v_ref, previous,
+           out):
+    """:func:`.kernel.control_step` on all the arms at once (as numpy runs it)."""
+    n = 2 * d
+    w1, dw1 = mw[:, 0:n], mw[:, n:2 * n]
+    w2, dw2 = dw[:, 0:m], dw[:, m:2 * m]
+    at = 2 * m
+    lambda1, lambda2 = dw[:, at:at + d], dw[:, at + d:at + 2 * d]
+    phi_gain, phi_gain_inv = dw[:, at + 2 * d:at + 3 * d], dw[:, at + 3 * d:at + 4 * d]
+    u_prev, u_dot, u_nc = vw[:, 0:d], vw[:, d:2 * d], vw[:, 2 * d:3 * d]
+    x_prev, x_dot = vw[:, 3 * d:3 * d + n], vw[:, 3 * d + n:3 * d + 2 * n]
+    at = 3 * d + 2 * n  # the scalars: V, psi, beta, tau_u, tau_x (as (N, 1)), damping (N,)
+    (command, u, x, new_u_nc, new_u_dot, new_x_dot, new_dw1, new_dw2,
+     lyapunov) = kernel.control_step(
+        w1, w2, dw1, dw2, u_dot, x_dot, x_prev, previous, dt, first, q, v, q_ref, v_ref,
+        lambda1, lambda2, phi_gain, phi_gain_inv, vw[:, at + 1:at + 2], vw[:, at + 2:at + 3],
+        vw[:, at + 3:at + 4], vw[:, at + 4:at + 5], vw[:, at + 5], effort, anti_windup)
+    out[:] = command
+    u_prev[:] = u
+    x_prev[:] = x
+    u_nc[:] = new_u_nc
+    u_dot[:] = new_u_dot
+    x_dot[:] = new_x_dot
+    dw1[:] = new_dw1
+    dw2[:] = new_dw2
+    vw[:, at] = lyapunov
+
+
+@register_jitable(error_model=_ERRORS)
+def _misshaped(array, count, d):
+    """A batch's input is not (count, d)."""
+    return array.shape[0] != count or array.shape[1] != d
+
+
+@register_jitable(error_model=_ERRORS)
+def _fine(array, d):
+    """One arm's vector has d entries, all finite."""
+    if array.shape[0] != d:
+        return False
+    for value in array:
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+def _entry_points(fingerprint: str) -> tuple[Any, Any]:
+    """The compiled entry points for one arm (1-D inputs) and for a batch (2-D).
+
+    numba's disk cache checks the source file of the function it caches, not those of the
+    functions it calls; ``fingerprint`` is a closure variable, which numba puts in the
+    cache key, so that an edit of the law or of the step recompiles.
+    """
+
+    def arm(mw, dw, vw, effort, d, m, anti_windup, dt, first, check, q, v, q_ref, v_ref,
+            previous, a_ref, u_applied, out):  # pragma: no cover (compiled)
+        """One arm's step; 0: done, 1: an input is not d values, 2: one is not finite.
+
+        The state is touched only when it returns 0. With ``check``, the caller's inputs
+        must be finite (``a_ref`` and ``u_applied`` are only checked; ``previous`` is
+        ``u_applied`` or the kernel's own previous U).
+        """
+        _ = fingerprint  # in the cache key (see _entry_points)
+        if not (q.shape[0] == d and v.shape[0] == d and q_ref.shape[0] == d
+                and v_ref.shape[0] == d and previous.shape[0] == d and out.shape[0] == d
+                and a_ref.shape[0] == d and u_applied.shape[0] == d):
+            return 1
+        if check and not (_fine(q, d) and _fine(v, d) and _fine(q_ref, d) and _fine(v_ref, d)
+                          and _fine(a_ref, d) and _fine(u_applied, d)):
+            return 2
+        _one(mw, dw, vw, None if effort is None else effort[0], d, m, anti_windup, dt,
+             first, q, v, q_ref, v_ref, previous, out)
+        return 0
+
+    def arms(mw, dw, vw, effort, d, m, anti_windup, dt, first, q, v, q_ref, v_ref,
+             previous, out):  # pragma: no cover (compiled)
+        """Every arm's step; 0: done, 1: an input is not shaped (arms, d)."""
+        _ = fingerprint  # in the cache key (see _entry_points)
+        count = out.shape[0]
+        if (_misshaped(q, count, d) or _misshaped(v, count, d) or _misshaped(q_ref, count, d)
+                or _misshaped(v_ref, count, d) or _misshaped(previous, count, d)
+                or _misshaped(out, count, d)
+                or (effort is not None and _misshaped(effort, count, d))):
+            return 1
+        _batch(mw, dw, vw, effort, d, m, anti_windup, dt, first, q, v, q_ref, v_ref,
+               previous, out)
+        return 0
+
+    return _jit(arm), _jit(arms)
+
+
+def _jit(function: Any) -> Any:
+    try:
+        return numba.njit(cache=True, error_model=_ERRORS)(function)
+    except RuntimeError as error:  # no writable cache directory: compile in each process
+        warnings.warn(f"the compiled neural kernel cannot be cached on disk ({error}); "
+                      "set NUMBA_CACHE_DIR to a writable directory", KernelFallbackWarning,
+                      stacklevel=2)
+        return numba.njit(error_model=_ERRORS)(function)
+
+
+def _summary(error: Exception) -> str:
+    """The error's type and first lines, without numba's terminal colours."""
+    lines = [line.strip() for line in re.sub(r"\x1b\[[0-9;]*m", "", str(error)).splitlines()]
+    text = " ".join(line for line in lines if line)
+    return f"{type(error).__name__}: {text[:300]}{'...' if len(text) > 300 else ''}"
+
+
+def _fingerprint() -> str:
+    """A hash of the sources the entry points compile: in their cache key."""
+    digest = hashlib.sha256()
+    for path in (law.__file__, kernel.__file__, __file__):
+        digest.update(Path(path).read_bytes())
+    return digest.hexdigest()
+
+
+_ARM, _ARMS = _entry_points(_fingerprint())
+#: The first call of each entry point variant in this process: seconds, and cache hit.
+_FIRST_CALLS: dict[str, dict[str, Any]] = {}
+
+
+def compile_report() -> dict[str, dict[str, Any]]:
+    """What the first call of each compiled variant cost in this process.
+
+    Keys name the variant (``arm`` or ``batch``, with or without effort limits); values
+    hold ``seconds`` (compiling, or loading numba's disk cache) and ``cache`` (``hit``:
+    loaded; ``miss``: compiled, then saved).
+    """
+    return {name: dict(entry) for name, entry in _FIRST_CALLS.items()}
+
+
+class CompiledKernel(NeuralKernel):
+    """:class:`NeuralKernel` whose step runs compiled (numba); the same law and state.
+
+    The state (weights, rates, estimates, the previous U and X, U_NC and V) lives in one
+    buffer and the constants in another; the attributes of :class:`NeuralKernel` are
+    views of them, updated in place by each step (``u_nc`` too: copy it to keep it).
+    Each entry point accepts exactly the argument types it was compiled for (C-ordered,
+    writable float64 arrays); other inputs are converted first.
+    """
+
+    name = "numba"
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if BROKEN is not None:
+            raise RuntimeError(f"the compiled kernel cannot run: {BROKEN}")
+        self._pack()
+        self._first_call()
+
+    @classmethod
+    def build(cls, *args: Any, **kwargs: Any) -> CompiledKernel | None:
+        """The compiled kernel, or None (warned once) when numba cannot compile it."""
+        global BROKEN
+        if BROKEN is not None:
+            return None
+        try:
+            return cls(*args, **kwargs)
+        except Exception as error:
+            BROKEN = _summary(error)
+            warnings.warn(f"numba could not compile the neural law ({BROKEN}); it runs on "
+                          "numpy", KernelFallbackWarning, stacklevel=3)
+            return None
+
+    def _pack(self) -> None:
+        """Move the state and the constants into the buffers; the attributes become views."""
+        d, m = self.w2.shape[-1], self.w2.shape[-2]
+        n = 2 * d
+        batch = self.w1.shape[:-2]
+        if len(batch) > 1:
+            raise ValueError(f"one batch dimension at most, got weights {self.w1.shape}")
+        arms = batch[0] if batch else 1
+        self._d, self._m, self._batched = d, m, bool(batch)
+        self._shape = (arms, d) if batch else (d,)
+        mw = np.zeros((arms, 2 * n, m))
+        dw = np.zeros((arms, 2 * m + 4 * d, d))
+        vw = np.zeros((arms, 3 * d + 2 * n + len(SCALARS)))
+        fields = {"w1": mw[:, :n], "dw1": mw[:, n:], "w2": dw[:, :m], "dw2": dw[:, m:2 * m]}
+        at = 2 * m
+        for name in GAINS:
+            fields[name], at = dw[:, at:at + d], at + d
+        at = 0
+        for name, size in VECTORS:
+            fields[name], at = vw[:, at:at + size * d], at + size * d
+        for name in SCALARS:
+            fields[name], at = vw[:, at], at + 1
+        for name, view in fields.items():
+            value = np.asarray(getattr(self, name), dtype=float)
+            if name in SCALARS:  # per-arm scalars: floats, (N, 1) or (N,)
+                value = value.reshape(-1)
+            view[...] = np.broadcast_to(value, view.shape)
+            if name in SCALARS[1:]:  # the constants stay as they are
+                continue
+            if not batch:  # one arm: its views (V: a 0-d one)
+                view = view[0] if name != "lyapunov" else vw[0, -len(SCALARS):][:1].reshape(())
+            setattr(self, name, view)
+        self._buffers = (mw, dw, vw)
+        self._effort = None if self.effort_limit is None else np.ascontiguousarray(
+            np.broadcast_to(np.asarray(self.effort_limit, dtype=float), (arms, d)))
+        # The entry points' leading arguments, the same at every step.
+        self._head = (mw, dw, vw, self._effort, d, m, self.anti_windup)
+        self._entry = _ARMS if batch else _ARM
+
+    def _first_call(self) -> None:
+        """Compile (or load) this kernel's variant on copies of its state, and time it.
+
+        The entry points then compile nothing more: a call with other argument types
+        raises TypeError (:meth:`step` converts its inputs then).
+        """
+        name = ("batch" if self._batched else "arm") + (
+            "" if self._effort is None else ", effort limits")
+        if name in _FIRST_CALLS:
+            return
+        entry = self._entry
+        hits = sum(entry.stats.cache_hits.values())
+        # The inputs compile as read-only strided arrays, which take any float64 array of
+        # the right dimension (a reference's read-only vectors, a strided view).
+        zeros = np.zeros((*self._shape[:-1], 2 * self._d))[..., ::2]
+        zeros.flags.writeable = False
+        head = (*(buffer.copy() for buffer in self._buffers), self._effort, self._d,
+                self._m, self.anti_windup, 0.0, True)
+        inputs = (zeros,) * (7 if entry is _ARM else 5)
+        entry.disable_compile(False)
+        start = time.perf_counter()
+        try:
+            entry(*head, *((False,) if entry is _ARM else ()), *inputs, np.empty(self._shape))
+        finally:
+            if entry.signatures:
+                entry.disable_compile()
+        seconds = time.perf_counter() - start
+        hit = sum(entry.stats.cache_hits.values()) > hits
+        _FIRST_CALLS[name] = {"seconds": seconds, "cache": "hit" if hit else "miss"}
+
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray,
+             v_ref: np.ndarray, u_applied: np.ndarray | None = None) -> np.ndarray:
+        """See :meth:`NeuralKernel.step`.
+
+        Raises:
+            ConfigError: t did not increase since the previous step.
+            SingularJacobianError: J J^T is singular (``strict`` only).
+            ValueError: an input is not shaped like the kernel's arms.
+        """
+        dt, first = self._interval(t)
+        dt = float(dt)  # one compiled signature, whatever the type of t
+        previous = self._previous(u_applied)
+        out = np.empty(self._shape)
+        head = (*self._head, dt, first)
+        if self._batched:
+            try:
+                status = _ARMS(*head, q, v, q_ref, v_ref, previous, out)
+            except TypeError:  # not the compiled types: convert
+                status = _ARMS(*head, *_converted(q, v, q_ref, v_ref, previous), out)
+        else:
+            try:
+                status = _ARM(*head, False, q, v, q_ref, v_ref, previous, q, q, out)
+            except TypeError:
+                q, v, q_ref, v_ref, previous = _converted(q, v, q_ref, v_ref, previous)
+                status = _ARM(*head, False, q, v, q_ref, v_ref, previous, q, q, out)
+        if status:
+            raise ValueError(f"the step's inputs must each be shaped {self._shape}")
+        self._check()
+        self.t_prev = t
+        return out
+
+    def checked_stepper(self, fallback: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
+        """A controller's ``step`` for this one-arm kernel, the input checks done compiled.
+
+        The function takes :meth:`Controller.step`'s arguments. Finite float vectors of d
+        values go straight to the compiled step; anything else (lists, integers, non-finite
+        values, a time that did not increase) goes, untouched, to ``fallback`` (the
+        controller's :meth:`Controller.step`, which converts them or raises its errors).
+        Everything the step reads is bound once here: this is the hot path of a run.
+
+        Raises:
+            SingularJacobianError: J J^T is singular (``strict`` only).
+        """
+        if self._batched:
+            raise ValueError("a controller's step is one arm's")
+        kernel, entry, empty = self, _ARM, np.empty
+        mw, dw, vw, effort, d, m, anti_windup = self._head
+        u_prev, check_rank = self.u_prev, self._check_rank
+
+        def step(t: float, q: Any, v: Any, q_ref: Any, v_ref: Any, a_ref: Any = None,
+                 u_applied: Any = None) -> np.ndarray:
+            t_prev = kernel.t_prev
+            now = float(t)
+            if t_prev is None:
+                dt, first = 0.0, True
+            else:
+                dt, first = now - t_prev, False
+                if not dt > 0.0:
+                    return fallback(t, q, v, q_ref, v_ref, a_ref, u_applied)
+            out = empty(d)
+            given = u_applied is not None
+            try:
+                status = entry(mw, dw, vw, effort, d, m, anti_windup, dt, first, True, q, v,
+                               q_ref, v_ref, u_applied if given and anti_windup else u_prev,
+                               q if a_ref is None else a_ref, u_applied if given else q, out)
+            except TypeError:  # a list, integers, another dtype: the checked route
+                status = 3
+            if status:  # nothing has changed: Controller.step converts, or raises
+                return fallback(t, q, v, q_ref, v_ref, a_ref, u_applied)
+            if check_rank:
+                kernel._check()
+            kernel.t_prev = now
+            return out
+
+        return step
+
+
+def _converted(*arrays: Any) -> list[np.ndarray]:
+    """Each input as the compiled code takes it: a float64 array."""
+    return [np.asarray(array, dtype=float) for array in arrays]

@@ -1,0 +1,361 @@
+"""The compiled kernel (numba, optional): the numpy kernel's law to 1e-12 per step.
+
+Runs with and without numba: the tests that need it skip without it, the numba-absent
+ones hide it in a subprocess. Per step both kernels start from the same state (the numpy
+kernel's, copied into the compiled one), so that the comparison is of one step.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import warnings
+from typing import Any
+
+import numpy as np
+import pytest
+from neural_reference import jacobians
+
+from rnc.controllers.neural import NeuralConfig, NeuralController, NeuralKernel
+from rnc.controllers.neural.kernel import KERNEL_ENV, KernelFallbackWarning, kernel_report
+from rnc.exceptions import ConfigError, SingularJacobianError
+
+try:
+    import numba
+except ImportError:
+    HAVE_NUMBA = False
+else:
+    HAVE_NUMBA = bool(numba.__version__)
+
+needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed (rnc[fast])")
+
+STATE = ("w1", "w2", "dw1", "dw2", "u_prev", "x_prev", "u_dot", "x_dot", "u_nc")
+TOLERANCE = 1e-12
+DT = 1e-3
+
+
+def kernels(d, m, batch, limit, **config):
+    """The same law twice: numpy and compiled (batch: 4 members with different constants)."""
+    count = 4 if batch else 1
+    configs = [NeuralConfig(hidden=m, seed=s, psi=1.0 + s, damping=[1e-3, 0.0][s % 2],
+                            u_dot_time_constant=0.02 * (s + 1), x_dot_time_constant=0.01 * s,
+                            lambda1=10.0 + s, **config) for s in range(count)]
+    effort = None if limit is None else np.full((count, d) if batch else d, limit)
+    made = [NeuralKernel.from_configs(d, configs if batch else configs[0], strict=False,
+                                      effort_limit=effort, kernel=kernel)
+            for kernel in ("numpy", "numba")]
+    assert [k.name for k in made] == ["numpy", "numba"]
+    return made
+
+
+def arm(array, b, batch):
+    """Member b of a batch's array, or the one arm's array."""
+    return array[b] if batch else array
+
+
+def close(reference, value, what):
+    reference, value = np.asarray(reference), np.asarray(value)
+    assert np.array_equal(np.isnan(reference), np.isnan(value)), what
+    finite = np.isfinite(reference)
+    scale = max(1.0, float(np.abs(reference[finite]).max(initial=0.0)))
+    error = float(np.abs(reference[finite] - value[finite]).max(initial=0.0))
+    assert error <= TOLERANCE * scale, (what, error / scale)
+
+
+def rate_bound(kernel, q, v, batch):
+    """Per arm: how far two correct routes' W_dot may differ, relative to max(1, |W_dot|).
+
+    Two round-offs are amplified: the solve's, by cond(J J^T + damping I) (J J^T is
+    near-singular where the paper's single hidden output crosses 0, as in
+    test_neural.py), and tanh's last bit (numpy's SIMD tanh and the C library's, numba's,
+    differ by one ulp), by 1 / (1 - h^2) at a saturated hidden neuron.
+    """
+    eps = np.finfo(float).eps
+    bounds = []
+    for b in range(len(q) if batch else 1):
+        w1, w2 = arm(kernel.w1, b, batch), arm(kernel.w2, b, batch)
+        x = np.concatenate([arm(q, b, batch), arm(v, b, batch)])
+        jac = jacobians(w1, w2, x)[0]
+        damping = float(np.atleast_1d(kernel.damping)[b])
+        cond = np.linalg.cond(jac @ jac.T + damping * np.eye(len(w2.T)))
+        slope = max(float((1.0 - np.tanh(x @ w1) ** 2).min()), eps)
+        bounds.append(max(TOLERANCE, 10 * eps * (cond + 1.0 / slope)))
+    return bounds
+
+
+@needs_numba
+@pytest.mark.parametrize("batch", [False, True], ids=["one-arm", "batch"])
+@pytest.mark.parametrize("m", [1, 2, 8])
+@pytest.mark.parametrize("limit", [None, 3.0], ids=["free", "saturating"])
+def test_compiled_step_is_the_numpy_step(batch, m, limit):
+    """From the same state, one step of each kernel, along a closed loop (a damped
+    pendulum per joint, noisy): U, U_NC, V, the U_dot and X_dot estimates agree to 1e-12
+    (relative); W_dot to its conditioning (:func:`rate_bound`), 1e-12 when well posed.
+    """
+    d = 3
+    numpy_kernel, compiled = kernels(d, m, batch, limit)
+    rng = np.random.default_rng(m + 10 * batch)
+    shape = (4, d) if batch else (d,)
+    q, v, q_ref = rng.normal(0, 0.5, shape), np.zeros(shape), rng.normal(0, 0.5, shape)
+    applied = None
+    saturated = 0
+    for k in range(400):
+        for name in STATE:
+            getattr(compiled, name)[...] = getattr(numpy_kernel, name)
+        compiled.lyapunov[...] = numpy_kernel.lyapunov
+        compiled.t_prev = numpy_kernel.t_prev
+        args = (k * DT, q, v, q_ref, np.zeros(shape), applied)
+        u = numpy_kernel.step(*args)
+        close(u, compiled.step(*args), f"U at step {k}")
+        for name in ("u_nc", "u_dot", "x_dot", "u_prev", "x_prev", "lyapunov"):
+            close(getattr(numpy_kernel, name), getattr(compiled, name), f"{name} at step {k}")
+        bounds = rate_bound(numpy_kernel, q, v, batch)
+        for b, bound in enumerate(bounds):
+            ours, theirs = (np.concatenate([arm(law.dw1, b, batch).ravel(),
+                                            arm(law.dw2, b, batch).ravel()])
+                            for law in (numpy_kernel, compiled))
+            scale = max(1.0, float(np.abs(ours).max()))
+            assert np.abs(ours - theirs).max() <= bound * scale, (k, b, bound)
+        # Anti-windup: the law is told the torque the actuators applied.
+        applied = u if limit is None else np.clip(u, -limit, limit)
+        saturated += int(np.any(np.abs(u) >= limit)) if limit is not None else 0
+        v = v + DT * (applied - 2.0 * v - 9.81 * np.sin(q) + rng.normal(0, 0.5, shape))
+        q = q + DT * v
+    assert (saturated > 0) == (limit is not None)
+
+
+@needs_numba
+@pytest.mark.parametrize("m", [1, 8])
+def test_compiled_runs_alone_as_numpy_does(m):
+    """Left to run on their own for 3 s of that loop, the two kernels stay within 1e-12
+    (m = 8) and 1e-9 (m = 1: J J^T near-singular where the one hidden output crosses 0
+    amplifies the round-off, as between rnc's law and the reference route; measured 1e-10).
+    """
+    bound = 1e-12 if m == 8 else 1e-9
+    numpy_kernel, compiled = kernels(3, m, True, 5.0)
+    rng = np.random.default_rng(0)
+    q = {kernel: rng.normal(0, 0.3, (4, 3)) for kernel in ("numpy", "numba")}
+    q["numba"] = q["numpy"].copy()
+    v = {kernel: np.zeros((4, 3)) for kernel in q}
+    q_ref = rng.normal(0, 0.3, (4, 3))
+    for k in range(3000):
+        noise = rng.normal(0, 0.5, (4, 3))
+        for kernel, law in (("numpy", numpy_kernel), ("numba", compiled)):
+            u = law.step(k * DT, q[kernel], v[kernel], q_ref, np.zeros((4, 3)))
+            v[kernel] = v[kernel] + DT * (u - 2.0 * v[kernel] - 9.81 * np.sin(q[kernel])
+                                          + noise)
+            q[kernel] = q[kernel] + DT * v[kernel]
+    scale = max(1.0, float(np.abs(q["numpy"]).max()))
+    assert np.abs(q["numpy"] - q["numba"]).max() <= bound * scale
+    for name in ("w1", "u_nc", "lyapunov"):
+        reference = np.asarray(getattr(numpy_kernel, name))
+        error = np.abs(reference - np.asarray(getattr(compiled, name))).max()
+        assert error <= bound * max(1.0, float(np.abs(reference).max())), name
+
+
+@needs_numba
+def test_singular_members_are_nan_as_with_numpy():
+    """J J^T singular (h = 0, no damping): a batch member's rates turn NaN in both kernels;
+    one strict arm raises in both."""
+    configs = [NeuralConfig(damping=0.0), NeuralConfig(damping=1e-3)]
+    for kernel in ("numpy", "numba"):
+        batch = NeuralKernel.from_configs(3, configs, strict=False, kernel=kernel)
+        batch.w1[...] = 0.0
+        batch.step(0.0, np.ones((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))
+        assert np.isnan(batch.dw2[0]).all() and np.isfinite(batch.dw2[1]).all(), kernel
+        one = NeuralKernel.from_configs(3, configs[0], kernel=kernel)
+        one.w1[...] = 0.0
+        with pytest.raises(SingularJacobianError):
+            one.step(0.0, np.ones(3), np.zeros(3), np.zeros(3), np.zeros(3))
+
+
+@needs_numba
+def test_controller_checks_inputs_as_before():
+    """The compiled route checks the step's inputs itself; the errors are Controller's."""
+    ctrl = NeuralController(3, kernel="numba")
+    assert ctrl.kernel.name == "numba"
+    zeros = np.zeros(3)
+    with pytest.raises(ConfigError, match="q must have 3 values"):
+        ctrl.step(0.0, np.zeros(2), zeros, zeros, zeros)
+    with pytest.raises(ConfigError, match="v must be finite"):
+        ctrl.step(0.0, zeros, np.array([0.0, np.nan, 0.0]), zeros, zeros)
+    with pytest.raises(ConfigError, match="a_ref must be finite"):
+        ctrl.step(0.0, zeros, zeros, zeros, zeros, np.full(3, np.inf))
+    with pytest.raises(ConfigError, match="u_applied must have 3 values"):
+        ctrl.step(0.0, zeros, zeros, zeros, zeros, None, np.zeros(4))
+    reference = NeuralController(3, kernel="numpy")
+    # Lists, integers, read-only and strided arrays all run, as with numpy.
+    frozen = np.ones(3)
+    frozen.flags.writeable = False
+    inputs: list[tuple[Any, ...]] = [([0.1, 0.2, 0.3], [0, 0, 0], frozen, np.zeros(6)[::2]),
+              (np.ones(3), np.zeros(3), np.ones(3), np.zeros(3))]
+    for k, (q, v, q_ref, v_ref) in enumerate(inputs):
+        u = ctrl.step(k * DT, q, v, q_ref, v_ref, None, None if k == 0 else np.ones(3))
+        expected = reference.step(k * DT, q, v, q_ref, v_ref, None,
+                                  None if k == 0 else np.ones(3))
+        np.testing.assert_allclose(u, expected, rtol=0, atol=1e-12)
+    with pytest.raises(ConfigError, match="time must increase"):
+        ctrl.step(DT, zeros, zeros, zeros, zeros)
+    np.testing.assert_allclose(ctrl.weights, reference.weights, rtol=0, atol=1e-12)
+    assert ctrl.lyapunov == pytest.approx(reference.lyapunov, rel=1e-12)
+
+
+def test_kernel_choice(monkeypatch):
+    """RNC_NEURAL_KERNEL and the kernel argument choose; auto is numba when it imports."""
+    monkeypatch.setenv(KERNEL_ENV, "numpy")
+    assert NeuralController(3).kernel.name == "numpy"
+    assert kernel_report()["kernel"] == "numpy"
+    monkeypatch.setenv(KERNEL_ENV, "auto")
+    assert NeuralController(3).kernel.name == ("numba" if HAVE_NUMBA else "numpy")
+    assert NeuralController(3, kernel="numpy").kernel.name == "numpy"
+    monkeypatch.setenv(KERNEL_ENV, "fortran")
+    with pytest.raises(ConfigError, match="kernel must be one of auto, numpy, numba"):
+        NeuralController(3)
+
+
+@needs_numba
+def test_compile_failure_falls_back_to_numpy(monkeypatch):
+    """numba present but the compilation failing: a warning, and the numpy kernel."""
+    from rnc.controllers.neural import _compiled
+
+    def fail(self):
+        raise RuntimeError("no compiler today")
+
+    monkeypatch.delenv(KERNEL_ENV, raising=False)
+    monkeypatch.setattr(_compiled, "BROKEN", None)
+    monkeypatch.setattr(_compiled.CompiledKernel, "_first_call", fail)
+    with pytest.warns(KernelFallbackWarning, match="no compiler today"):
+        ctrl = NeuralController(3)
+    assert ctrl.kernel.name == "numpy"
+    assert kernel_report()["kernel"] == "numpy"
+    assert "no compiler today" in kernel_report()["reason"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # warned once: the next ones fall back quietly
+        assert NeuralController(3).kernel.name == "numpy"
+    with pytest.raises(ConfigError, match="no compiler today"):  # numba asked for: no
+        NeuralController(3, kernel="numba")
+
+
+@needs_numba
+def test_cache_key_covers_the_law_sources():
+    """numba's disk cache checks only the cached function's file; the entry points carry a
+    hash of law.py, kernel.py and _compiled.py in their closure, which numba's cache key
+    includes, so that an edit of the law recompiles."""
+    from rnc.controllers.neural import _compiled
+
+    for entry in (_compiled._ARM, _compiled._ARMS):
+        cells = [cell.cell_contents for cell in entry.py_func.__closure__]
+        assert cells == [_compiled._fingerprint()]
+
+
+HIDDEN = textwrap.dedent("""
+    import importlib.abc, json, sys
+    class Hide(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name.split(".")[0] in ("numba", "llvmlite"):
+                raise ImportError(f"hidden: {name}")
+    sys.meta_path.insert(0, Hide())
+    import numpy as np
+    import numpy.random
+    before = set(sys.modules)
+    from rnc.controllers.neural import NeuralController
+    from rnc.controllers.neural.kernel import kernel_report
+    from rnc.exceptions import ConfigError
+    ctrl = NeuralController(3)
+    u = ctrl.step(0.0, np.zeros(3), np.zeros(3), np.ones(3), np.zeros(3))
+    u = ctrl.step(1e-3, np.zeros(3), np.zeros(3), np.ones(3), np.zeros(3))
+    new = set(sys.modules) - before
+    try:
+        NeuralController(3, kernel="numba")
+        forced = None
+    except ConfigError as error:
+        forced = str(error)
+    print(json.dumps({"top": sorted({m.split(".")[0] for m in new}
+                                    - set(sys.stdlib_module_names)),
+                      "kernel": ctrl.kernel.name, "report": kernel_report()["kernel"],
+                      "forced": forced, "u": u.tolist()}))
+""")
+
+
+def test_runs_with_numba_absent():
+    """numba hidden: the controller imports and runs on numpy alone, as before."""
+    env = {k: v for k, v in os.environ.items() if k != KERNEL_ENV}
+    out = subprocess.run([sys.executable, "-c", HIDDEN], capture_output=True, text=True,
+                         check=True, env=env)
+    result = json.loads(out.stdout)
+    assert set(result["top"]) <= {"numpy", "rnc"}, result["top"]
+    assert result["kernel"] == result["report"] == "numpy"
+    assert "pip install 'rnc[fast]'" in result["forced"]
+    reference = NeuralController(3, kernel="numpy")
+    reference.step(0.0, np.zeros(3), np.zeros(3), np.ones(3), np.zeros(3))
+    np.testing.assert_array_equal(
+        result["u"], reference.step(1e-3, np.zeros(3), np.zeros(3), np.ones(3), np.zeros(3)))
+    assert "WARNING" not in out.stderr.upper()
+
+
+BLIND_COMPILED = textwrap.dedent("""
+    import importlib.abc, json, sys
+    FORBIDDEN = {"pinocchio", "example_robot_data", "yourdfpy", "meshcat", "matplotlib",
+                 "tqdm", "scipy", "coal", "hppfcl", "eigenpy", "trimesh", "lxml"}
+    class Block(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name.split(".")[0] in FORBIDDEN or name in ("rnc.robot", "rnc.plant"):
+                raise ImportError(f"blocked: {name}")
+    sys.meta_path.insert(0, Block())
+    import numpy as np
+    import numpy.random
+    import numba
+    numba.njit(lambda x: x + 1.0)(np.zeros(1))  # what numba loads to compile anything
+    before = set(sys.modules)
+    from rnc.controllers.neural import NeuralController
+    ctrl = NeuralController(3)
+    u = ctrl.step(0.0, np.zeros(3), np.zeros(3), np.ones(3), np.zeros(3))
+    new = set(sys.modules) - before
+    print(json.dumps({"top": sorted({m.split(".")[0] for m in new}
+                                    - set(sys.stdlib_module_names)),
+                      "rnc": sorted(m for m in new if m.startswith("rnc")),
+                      "forbidden": sorted(m for m in sys.modules
+                                          if m.split(".")[0] in FORBIDDEN),
+                      "kernel": ctrl.kernel.name}))
+""")
+
+
+@needs_numba
+def test_compiled_route_is_blind_to_the_model():
+    """With numba, the controller loads numba (which it alone may grow) and, beyond it,
+    what it loads without it: no model library, no other package."""
+    env = {k: v for k, v in os.environ.items() if k != KERNEL_ENV}
+    out = subprocess.run([sys.executable, "-c", BLIND_COMPILED], capture_output=True,
+                         text=True, check=True, env=env)
+    result = json.loads(out.stdout)
+    assert result["kernel"] == "numba"
+    assert result["forbidden"] == []
+    assert set(result["top"]) <= {"numpy", "rnc", "numba", "llvmlite"}, result["top"]
+    assert set(result["rnc"]) <= {
+        "rnc", "rnc.exceptions", "rnc.controllers", "rnc.controllers.controller",
+        "rnc.controllers.gains", "rnc.controllers.neural", "rnc.controllers.neural.config",
+        "rnc.controllers.neural.law", "rnc.controllers.neural.kernel",
+        "rnc.controllers.neural.controller", "rnc.controllers.neural._compiled"}, result["rnc"]
+
+
+FIRST_CALL = textwrap.dedent("""
+    import json
+    from rnc.controllers.neural import NeuralController
+    from rnc.controllers.neural.kernel import kernel_report
+    NeuralController(3)
+    print(json.dumps(kernel_report()["compile"]))
+""")
+
+
+@needs_numba
+def test_compilation_is_cached_on_disk(tmp_path):
+    """A fresh cache compiles once; the next process loads it (cache hit, no compiling)."""
+    env = {**{k: v for k, v in os.environ.items() if k != KERNEL_ENV},
+           "NUMBA_CACHE_DIR": str(tmp_path)}
+    first, second = (json.loads(subprocess.run(
+        [sys.executable, "-c", FIRST_CALL], capture_output=True, text=True, check=True,
+        env=env).stdout)["arm"] for _ in range(2))
+    assert first["cache"] == "miss" and second["cache"] == "hit"
+    assert second["seconds"] < first["seconds"]
+    assert any(tmp_path.rglob("*.nbi"))
