@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The compiled kernel (numba) against the numpy kernel and the Pinocchio floors, one run.
 
-``python scripts/compiled_kernel.py [--json] [--robots table1 ur5 panda] [--skip-compile]``
+``python scripts/compiled_kernel.py [--json] [--robots table1 ur5 panda] [--sections ...]``
 
 Measures, in one process (ratios are of figures taken in the same run):
 
@@ -45,6 +45,7 @@ STEPS = 20_000
 LOOP_STEPS = 2000
 BATCH_STEPS = 200
 SIZES = (1, 100, 1000)
+SECTIONS = ("step", "loop", "batch", "agreement", "compile")
 
 
 def use(kernel: str) -> None:
@@ -235,8 +236,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=list(bench.ROBOTS))
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--skip-compile", action="store_true",
-                        help="skip the fresh-process compile measurements")
+    parser.add_argument("--sections", nargs="+", default=list(SECTIONS), choices=SECTIONS,
+                        help="what to measure (default: everything)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     use("numba")
@@ -248,36 +249,46 @@ def main() -> None:
         robot = load_robot(name)
         q0, q_ref = bench._poses(robot)
         design = design_gains(robot.mass_matrix(q0), 1e-3)
-        results["robots"][name] = {
-            "hidden": design.neural.hidden,
-            "step": step_figures(robot, design, q0, q_ref),
-            "loop": loop_figures(robot, design, q0, q_ref),
-            "batch": batch_figures(robot, design, q0, q_ref, args.threads)}
-    results["agreement_per_step"] = step_agreement()
-    results["agreement_10s_cases"] = case_agreement()
-    if not args.skip_compile:
+        figures: dict[str, Any] = {"hidden": design.neural.hidden}
+        if "step" in args.sections:
+            figures["step"] = step_figures(robot, design, q0, q_ref)
+        if "loop" in args.sections:
+            figures["loop"] = loop_figures(robot, design, q0, q_ref)
+        if "batch" in args.sections:
+            figures["batch"] = batch_figures(robot, design, q0, q_ref, args.threads)
+        results["robots"][name] = figures
+    if "agreement" in args.sections:
+        results["agreement_per_step"] = step_agreement()
+        results["agreement_10s_cases"] = case_agreement()
+    if "compile" in args.sections:
         results["compile"] = compile_figures()
     results["kernel_report"] = kernel_report()
     if args.json:
         print(json.dumps(results, indent=2))
         return
     for name, figures in results["robots"].items():
-        s, lp = figures["step"], figures["loop"]
-        print(f"{name} (m = {figures['hidden']}): aba {s['aba_us']:.2f} us; NC step numpy "
-              f"{s['nc_step_numpy_us']:.2f} us ({s['nc_step_numpy_over_aba']:.1f}x), numba "
-              f"{s['nc_step_numba_us']:.2f} us ({s['nc_step_numba_over_aba']:.1f}x); floor "
-              f"{lp['floor_us']:.2f} us, loop numpy {lp['nc_loop_numpy_us']:.1f} us "
-              f"({lp['nc_loop_numpy_over_floor']:.1f}x), numba {lp['nc_loop_numba_us']:.1f} us "
-              f"({lp['nc_loop_numba_over_floor']:.1f}x)")
-        for size, row in figures["batch"].items():
+        print(f"{name} (m = {figures['hidden']}):")
+        if "step" in figures:
+            s = figures["step"]
+            print(f"  aba {s['aba_us']:.2f} us; NC step numpy {s['nc_step_numpy_us']:.2f} us "
+                  f"({s['nc_step_numpy_over_aba']:.1f}x), numba {s['nc_step_numba_us']:.2f} us "
+                  f"({s['nc_step_numba_over_aba']:.1f}x)")
+        if "loop" in figures:
+            lp = figures["loop"]
+            print(f"  floor {lp['floor_us']:.2f} us, loop numpy {lp['nc_loop_numpy_us']:.1f} us "
+                  f"({lp['nc_loop_numpy_over_floor']:.1f}x), numba "
+                  f"{lp['nc_loop_numba_us']:.1f} us ({lp['nc_loop_numba_over_floor']:.1f}x)")
+        for size, row in figures.get("batch", {}).items():
             print(f"  batch N={size}: abaInParallel {row['aba_in_parallel_ns']:.0f} ns/arm-step;"
                   f" NC numpy {row['nc_numpy_ns']:.0f} ({row['nc_numpy_over_floor']:.2f}x), "
                   f"numba {row['nc_numba_ns']:.0f} ({row['nc_numba_over_floor']:.2f}x)")
-    print("per-step agreement (max relative to max(1, |x|)):")
-    for key, errors in results["agreement_per_step"].items():
+    if "agreement_per_step" in results:
+        print("per-step agreement (max relative to max(1, |x|)):")
+    for key, errors in results.get("agreement_per_step", {}).items():
         print(f"  {key}: " + ", ".join(f"{k} {v:.1e}" for k, v in errors.items()))
-    print("10 s cases, numba vs numpy (max relative to max(1, |x|)):")
-    for key, row in results["agreement_10s_cases"].items():
+    if "agreement_10s_cases" in results:
+        print("10 s cases, numba vs numpy (max relative to max(1, |x|)):")
+    for key, row in results.get("agreement_10s_cases", {}).items():
         walls = row.pop("wall_s")
         print(f"  {key}: " + ", ".join(f"{k} {v:.1e}" for k, v in row.items())
               + f"; wall numpy {walls['numpy']:.2f} s, numba {walls['numba']:.2f} s")

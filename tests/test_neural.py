@@ -6,6 +6,7 @@ by eq. 19; rnc's law never forms it (Woodbury on J J^T). Both must agree.
 
 import importlib
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -252,9 +253,14 @@ BLIND_CHECK = textwrap.dedent("""
 
 
 def test_controller_is_blind_to_the_model():
-    """Importing and running it loads numpy, the stdlib and rnc's numpy-only modules only."""
+    """Importing and running it loads numpy, the stdlib and rnc's numpy-only modules only.
+
+    On the numpy kernel; the compiled one (numba, when installed) loads numba and nothing
+    else besides (tests/test_compiled.py::test_compiled_route_is_blind_to_the_model).
+    """
+    env = {**os.environ, "RNC_NEURAL_KERNEL": "numpy"}
     out = subprocess.run([sys.executable, "-c", BLIND_CHECK], capture_output=True, text=True,
-                         check=True)
+                         check=True, env=env)
     result = json.loads(out.stdout)
     assert result["forbidden"] == []
     assert set(result["top"]) <= {"numpy", "rnc"}, result["top"]

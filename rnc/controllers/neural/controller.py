@@ -49,11 +49,14 @@ class NeuralController(Controller):
                                                 kernel=self._kernel_choice)
         # The compiled kernel checks the step's inputs itself, as Controller.step does: its
         # step then stands in for Controller.step on this instance (numpy: Controller.step).
+        # (object.__setattr__ and __delattr__, not the instance's __dict__: reading that
+        # dictionary would slow every attribute of the numpy kernel's path.)
         stepper = getattr(self.kernel, "checked_stepper", None)
-        if stepper is None:
-            self.__dict__.pop("step", None)
-        else:
-            self.__dict__["step"] = stepper(partial(Controller.step, self))
+        if getattr(self, "_own_step", False):
+            object.__delattr__(self, "step")  # the previous kernel's
+        if stepper is not None:
+            object.__setattr__(self, "step", stepper(partial(Controller.step, self)))
+        self._own_step = stepper is not None
 
     @property
     def w1(self) -> np.ndarray:

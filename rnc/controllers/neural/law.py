@@ -14,8 +14,9 @@ control step; the single-arm controller and the batched engine both run that ste
 The equations call a few linear-algebra helpers (``_mv``, ``_vm``, ``_dot``, ``_mm``,
 ``_t``, ``_col``, ``_nan_if_zero``, ``_solve``) and nothing else of numpy's beyond
 elementwise arithmetic, ``tanh``, ``where`` and ``eye``. The optional compiled kernel
-(:mod:`~rnc.controllers.neural._compiled`, numba) compiles these very functions for one
-arm, with loop versions of those helpers only: the law is written once, here.
+(:mod:`~rnc.controllers.neural._compiled`, numba) compiles these very functions, for one
+arm and for a batch, with loop versions of those helpers only: the law is written once,
+here.
 """
 
 from __future__ import annotations
@@ -26,16 +27,17 @@ import numpy as np
 def _mv(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
     """Matrix times vector over the batch: (..., a, b) @ (..., b) -> (..., a)."""
     # One arm takes the plain product: at d <= 7 a numpy call costs more than its
-    # arithmetic, and the batched form needs three.
+    # arithmetic, and the batched form needs three. ``dot`` rather than ``@``: the same
+    # BLAS product, bit for bit, for half the call's overhead (0.3 us against 0.6 us).
     if vector.ndim == 1:
-        return matrix @ vector
+        return matrix.dot(vector)
     return np.matmul(matrix, vector[..., None])[..., 0]
 
 
 def _vm(vector: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """Vector times matrix over the batch: (..., a) @ (..., a, b) -> (..., b)."""
     if vector.ndim == 1:
-        return vector @ matrix
+        return vector.dot(matrix)
     return np.matmul(vector[..., None, :], matrix)[..., 0, :]
 
 
