@@ -6,6 +6,7 @@ Shared by the blindness tests of the paper's controller and of the model-free ri
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -23,7 +24,6 @@ PRELUDE = textwrap.dedent("""
     sys.meta_path.insert(0, Block())
     import numpy as np
     import numpy.random
-    before = set(sys.modules)
 """)
 
 POSTLUDE = textwrap.dedent("""
@@ -35,13 +35,19 @@ POSTLUDE = textwrap.dedent("""
 """)
 
 
-def run_blind(code: str) -> dict[str, Any]:
+def run_blind(code: str, kernel: str = "numpy", setup: str = "") -> dict[str, Any]:
     """Run ``code`` (which sets ``u``, a JSON-able value) after :data:`PRELUDE`.
+
+    ``kernel`` is the neural law's (``RNC_NEURAL_KERNEL``): numpy by default, the route
+    that must need numpy alone. ``setup`` runs before the modules are counted (what a
+    kernel may load beyond numpy).
 
     Returns:
         ``top``: the top-level packages it imported beyond the stdlib; ``rnc``: the rnc
-        modules it imported; ``forbidden``: forbidden modules loaded; ``u``.
+        modules it imported; ``forbidden``: forbidden modules loaded; ``u``; ``stderr``.
     """
-    out = subprocess.run([sys.executable, "-c", PRELUDE + textwrap.dedent(code) + POSTLUDE],
-                         capture_output=True, text=True, check=True)
-    return json.loads(out.stdout)
+    out = subprocess.run([sys.executable, "-c", PRELUDE + textwrap.dedent(setup)
+                          + "before = set(sys.modules)\n" + textwrap.dedent(code) + POSTLUDE],
+                         capture_output=True, text=True, check=True,
+                         env={**os.environ, "RNC_NEURAL_KERNEL": kernel})
+    return {**json.loads(out.stdout), "stderr": out.stderr}

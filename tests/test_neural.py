@@ -236,8 +236,12 @@ BLIND_CODE = """
 
 
 def test_controller_is_blind_to_the_model():
-    """Importing and running it loads numpy, the stdlib and rnc's numpy-only modules only."""
-    result = run_blind(BLIND_CODE)
+    """Importing and running it loads numpy, the stdlib and rnc's numpy-only modules only.
+
+    On the numpy kernel; the compiled one (numba, when installed) loads numba and nothing
+    else besides (tests/test_compiled.py::test_compiled_route_is_blind_to_the_model).
+    """
+    result = run_blind(BLIND_CODE, kernel="numpy")
     assert result["forbidden"] == []
     assert set(result["top"]) <= {"numpy", "rnc"}, result["top"]
     assert set(result["rnc"]) <= {
