@@ -27,16 +27,19 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
-def threads_per_worker(workers: int, client: Any = None) -> int:
+def threads_per_worker(workers: int, client: Any = None) -> int | None:
     """Threads for each worker's batched engine: the cores shared out, at least one.
 
     More threads than cores made the batched engine 15-35 times slower on a loaded
     machine (measured with two processes of two threads on two cores); on a Dask cluster,
-    whose machines are not known here, one.
+    whose machines are not known here, one. None for one local worker: the batch times
+    one thread against every core as it runs (:class:`rnc.batch._Threads`).
     """
     if client is not None:
         return 1
-    return max(1, available_cores() // max(1, workers))
+    if workers <= 1:
+        return None
+    return max(1, available_cores() // workers)
 
 
 @contextlib.contextmanager

@@ -29,6 +29,10 @@ from .simulation import ON_LIMIT, divergence_reason, limit_reason
 
 #: Noise draws generated per member at a time (the stream equals one draw per step).
 NOISE_BLOCK = 1024
+#: Steps of every member buffered before they are added to the metrics: at most this many,
+#: and at most METRICS_BLOCK_BYTES of buffer (a large batch needs few to amortise them).
+METRICS_BLOCK = 256
+METRICS_BLOCK_BYTES = 8 * 2**20
 
 Payload = tuple[tuple[str, float], ...]
 
@@ -137,7 +141,7 @@ def run_batch(
     duration: float = 10.0,
     dt: float = 1e-3,
     gravity: Sequence[float] | None = None,
-    threads: int = 2,
+    threads: int | None = None,
     compute_e_u: bool = False,
     max_position: float = 100.0,
     max_velocity: float = 1e3,
@@ -159,7 +163,8 @@ def run_batch(
         duration: t_f [s].
         dt: control period [s].
         gravity: gravity [m/s^2]; None keeps the robot's.
-        threads: threads for Pinocchio's parallel ABA/RNEA.
+        threads: threads of Pinocchio's parallel ABA/RNEA, or None: timed as the batch
+            runs, one thread against every core this process may use (:class:`_Threads`).
         compute_e_u: also accumulate E_U (one parallel RNEA per step).
         max_position: divergence bound on |q| [rad].
         max_velocity: divergence bound on |v| [rad/s].
@@ -181,6 +186,7 @@ def run_batch(
     setup_time = time.perf_counter() - start
     q, v = loop.q0.copy(), np.zeros_like(loop.q0)
     u, measured, applied = np.zeros_like(q), q, None
+    record = _Block(loop.online, len(members), robot.nv, loop.steps, compute_e_u)
     # A stopped member's law may overflow; its values are masked out of everything.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for k in range(loop.steps):
@@ -189,25 +195,28 @@ def run_batch(
             disturbance = loop.noise.row(k, loop.steps)
             q_ref, v_ref = loop.references(t)
             measured = q
+            # The kernel saturates the command at the effort limits (inf where none).
             u = loop.kernel.step(t, q, v, q_ref, v_ref, applied)
             guard.check(u, "torque U", max_torque, t)
-            applied = np.where(guard.active[:, None],
-                               np.minimum(np.maximum(u, -loop.effort), loop.effort), 0.0)
+            applied = u if guard.all_active else np.where(guard.active[:, None], u, 0.0)
             acceleration = loop.accelerate(q, v, applied, disturbance)
             u_rob = (loop.payloads.rnea(q, v, acceleration) - disturbance) if compute_e_u else None
-            loop.online.add(k, q, v, q - q_ref, u, applied, guard.active, u_rob)
+            record.add(k, q, v, q_ref, u, applied, guard.active, u_rob)
             v_next = v + dt * acceleration
             q_next = q + dt * v_next
             guard.check(q_next, "position q", max_position, t + dt)
             guard.check(v_next, "velocity v", max_velocity, t + dt)
             guard.check_limits(q_next, v_next, t + dt)
-            # Stopped members keep their last finite state: nothing of theirs spreads.
-            q = np.where(guard.active[:, None], q_next, q)
-            v = np.where(guard.active[:, None], v_next, v)
+            if guard.all_active:
+                q, v = q_next, v_next
+            else:  # stopped members keep their last finite state: nothing of theirs spreads
+                q = np.where(guard.active[:, None], q_next, q)
+                v = np.where(guard.active[:, None], v_next, v)
             if k % 256 == 0:
                 _signals.poll()
                 if bar is not None:
                     bar.update(k - bar.n)
+        record.flush()
     if bar is not None:
         bar.close()
     final_error = np.abs(measured - loop.references.goal)
@@ -222,8 +231,8 @@ class _Loop:
     """The batch's fixed parts: poses, references, actuators, noise, payloads, the law."""
 
     def __init__(self, robot: Robot, members: Sequence[BatchMember],
-                 gravity: Sequence[float] | None, threads: int, duration: float, dt: float,
-                 compute_e_u: bool) -> None:
+                 gravity: Sequence[float] | None, threads: int | None, duration: float,
+                 dt: float, compute_e_u: bool) -> None:
         d = robot.nv
         base = robot.copy()
         if gravity is not None:
@@ -260,11 +269,12 @@ class _References:
         self.delta = goal - start
         self.move_time = np.array([np.inf if m is None else m for m in move_times])[:, None]
         self.steps_only = bool(np.all(np.isinf(self.move_time)))
+        self._moves_end = float(np.max(np.where(np.isinf(self.move_time), 0.0, self.move_time)))
         self._still = (goal, np.zeros_like(goal))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """q_ref [rad] and v_ref [rad/s] of every member at t [s]."""
-        if self.steps_only or t >= self.move_time.max():
+        if self.steps_only or t >= self._moves_end:
             return self._still
         step = np.isinf(self.move_time)
         u = np.clip(t / np.where(step, 1.0, self.move_time), 0.0, 1.0)
@@ -278,14 +288,16 @@ class _References:
 class _Payloads:
     """Each member's payload in force, and one model pool per payload variant."""
 
-    def __init__(self, robot: Robot, members: Sequence[BatchMember], threads: int) -> None:
+    def __init__(self, robot: Robot, members: Sequence[BatchMember],
+                 threads: int | None) -> None:
         self.robot = robot
-        self.threads = max(1, int(threads))
+        self.threads = _Threads(threads, len(members))
         self.variants: list[Payload] = []
         self.pools: list[Any] = []
         self.schedules = [LoadSchedule(m.loads) for m in members]
         self.payload: list[Payload] = [() for _ in members]
         self.key = np.full(len(members), self._variant(()))
+        self.kinds = np.unique(self.key)
         self.next_change = min(s.next_time for s in self.schedules)
 
     def _variant(self, payload: Payload) -> int:
@@ -294,7 +306,7 @@ class _Payloads:
             for link, mass in payload:
                 variant.set_link_mass(link, mass)
             self.variants.append(payload)
-            self.pools.append(pin.ModelPool(variant.model, self.threads))
+            self.pools.append(pin.ModelPool(variant.model, self.threads.most))
         return self.variants.index(payload)
 
     def update(self, t: float, dt: float) -> None:
@@ -306,30 +318,79 @@ class _Payloads:
                 self.payload[b] = (*[p for p in self.payload[b] if p[0] != change.link],
                                    (change.link, change.mass))
                 self.key[b] = self._variant(self.payload[b])
+        self.kinds = np.unique(self.key)
         self.next_change = min(s.next_time for s in self.schedules)
 
     def _parallel(self, function: Any, q: np.ndarray, v: np.ndarray, third: np.ndarray,
-                  out: np.ndarray) -> np.ndarray:
+                  out: np.ndarray, threads: int) -> np.ndarray:
         """``function`` (abaInParallel or rneaInParallel) per payload group, into ``out``.
 
         Batches are N x d in C order, so their transposes are the d x N column-major
         blocks Pinocchio reads and writes without copies.
         """
-        kinds = np.unique(self.key)
+        kinds = self.kinds
         if len(kinds) == 1:
-            function(self.threads, self.pools[int(kinds[0])], q.T, v.T, third.T, out.T)
+            function(threads, self.pools[int(kinds[0])], q.T, v.T, third.T, out.T)
             return out
         for kind in kinds:
             rows = np.flatnonzero(self.key == kind)
-            out[rows] = function(self.threads, self.pools[int(kind)], *(
+            out[rows] = function(threads, self.pools[int(kind)], *(
                 np.asfortranarray(x[rows].T) for x in (q, v, third))).T
         return out
 
     def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> None:
-        self._parallel(pin.abaInParallel, q, v, tau, out)
+        self.threads.run(self._parallel, pin.abaInParallel, q, v, tau, out)
 
     def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        return self._parallel(pin.rneaInParallel, q, v, a, np.empty_like(q))
+        return self._parallel(pin.rneaInParallel, q, v, a, np.empty_like(q),
+                              self.threads.now)
+
+
+class _Threads:
+    """How many threads run Pinocchio's parallel ABA: given, or chosen by timing it.
+
+    On a loaded machine the cores this process may use are not all free, and a parallel
+    call waits for its slowest thread: Panda's batch of 100 varied from 4.9 to 71 us per
+    arm-step with 2 threads on 2 cores, and UR5's of 1000 ran ABA at 6.1 us per arm with
+    2 threads against 1.5 us with 1 while another process kept a core busy. Chosen, each
+    candidate (1 thread, and every core) is timed over PROBE calls every EVERY calls, and
+    the fastest (least time of a call) runs until the next probe. The results do not
+    depend on it: each arm's ABA is computed alone.
+    """
+
+    PROBE = 16
+    EVERY = 2048
+
+    def __init__(self, threads: int | None, size: int) -> None:
+        from ._executor import available_cores
+
+        if threads is not None:
+            self.choices: tuple[int, ...] = (max(1, int(threads)),)
+        else:
+            self.choices = tuple(sorted({1, max(1, min(available_cores(), size))}))
+        self.most = max(self.choices)
+        self.now = self.most
+        self.calls = 0
+        self.best: dict[int, float] = {}
+
+    def run(self, function: Any, *args: Any) -> Any:
+        """``function(*args, threads)``, with the threads of now (timed while probing)."""
+        if len(self.choices) == 1:
+            return function(*args, self.now)
+        phase = self.calls % self.EVERY
+        self.calls += 1
+        probing = len(self.choices) * self.PROBE
+        if phase >= probing:
+            return function(*args, self.now)
+        threads = self.choices[phase // self.PROBE]
+        start = time.perf_counter()
+        result = function(*args, threads)
+        spent = time.perf_counter() - start
+        self.best[threads] = min(spent, self.best.get(threads, np.inf))
+        if phase == probing - 1:
+            self.now = min(self.best, key=self.best.__getitem__)
+            self.best = {}
+        return result
 
 
 class _NoiseBlocks:
@@ -360,6 +421,7 @@ class _Guard:
             raise UnknownNameError("on-limit policy", on_limit, ON_LIMIT)
         self.names, self.on_limit, self.limits = names, on_limit, limits
         self.active = np.ones(size, dtype=bool)
+        self.all_active = True  # no member stopped yet: the loop skips its masks
         self.diverged = np.zeros(size, dtype=bool)
         self.limit_stop = np.zeros(size, dtype=bool)
         self.stop_time = np.full(size, np.nan)
@@ -367,6 +429,9 @@ class _Guard:
 
     def check(self, values: np.ndarray, what: str, bound: float, t: float) -> None:
         """Stop the active members whose ``values`` are non-finite or past ``bound``."""
+        # The common case in two reductions (a NaN fails both comparisons).
+        if values.max() <= bound and values.min() >= -bound:
+            return
         ok = np.isfinite(values).all(axis=1) & (np.abs(values) <= bound).all(axis=1)
         for b in np.flatnonzero(self.active & ~ok):
             self._stop(int(b), t, divergence_reason(values[b], bound, what, self.names, t))
@@ -386,6 +451,7 @@ class _Guard:
         self.stop_reason[b] = reason
         self.stop_time[b] = t
         self.active[b] = False
+        self.all_active = False
 
 
 class _OnlineMetrics:
@@ -407,34 +473,39 @@ class _OnlineMetrics:
         self.counted = np.zeros(size)
         self.counted_last = np.zeros(size)
 
-    def add(self, k: int, q: np.ndarray, v: np.ndarray, error: np.ndarray, u: np.ndarray,
+    def add(self, k0: int, q: np.ndarray, v: np.ndarray, error: np.ndarray, u: np.ndarray,
             applied: np.ndarray, active: np.ndarray, u_rob: np.ndarray | None) -> None:
-        """Add step k: state [rad, rad/s], error [rad], commanded and applied torque [N m].
+        """Add the consecutive steps k0, k0 + 1, ...: one row each, (steps, N, ...).
 
-        ``u_rob`` is U_Rob of eq. 20 when E_U is asked for.
+        State [rad, rad/s], error [rad], commanded and applied torque [N m], which members
+        were active; ``u_rob`` is U_Rob of eq. 20 when E_U is asked for.
         """
         live = active.astype(float)
-        squared = live[:, None] * error * error
-        self.sums["err2"] += squared
-        self.counted += live
-        self.effort_sum += live * np.sum(u * u, axis=1)
-        on = active[:, None]
-        self.peaks["u"] = np.where(on, np.maximum(self.peaks["u"], np.abs(u)), self.peaks["u"])
-        self.peaks["v"] = np.where(on, np.maximum(self.peaks["v"], np.abs(v)), self.peaks["v"])
+        on = active[..., None]
+        squared = live[..., None] * error * error
+        self.sums["err2"] += squared.sum(axis=0)
+        self.counted += live.sum(axis=0)
+        self.effort_sum += (live * np.sum(u * u, axis=2)).sum(axis=0)
+        abs_u = np.abs(u)
         past = np.maximum(np.maximum(q - self.limits.upper, self.limits.lower - q), 0.0)
-        self.peaks["excursion"] = np.where(on, np.maximum(self.peaks["excursion"], past),
-                                           self.peaks["excursion"])
-        self.saturated += on * (np.abs(u) >= self.effort)
-        if k >= self.last_second:
-            self.sums["err2_last"] += squared
-            self.sums["u_last"] += live[:, None] * applied
-            self.counted_last += live
-            self.max_error_last = np.where(active, np.maximum(
-                self.max_error_last, np.abs(error).max(axis=1)), self.max_error_last)
-        outside = np.any(np.abs(error) > self.band, axis=1)
-        self.last_outside = np.where(outside & active, k + 1, self.last_outside)
+        # Peaks of non-negative values: an inactive step counts as 0.
+        for name, values in (("u", abs_u), ("v", np.abs(v)), ("excursion", past)):
+            self.peaks[name] = np.maximum(self.peaks[name],
+                                          np.where(on, values, 0.0).max(axis=0))
+        self.saturated += np.count_nonzero(on & (abs_u >= self.effort), axis=0)
+        last = slice(max(self.last_second - k0, 0), len(live))
+        if last.start < last.stop:
+            self.sums["err2_last"] += squared[last].sum(axis=0)
+            self.sums["u_last"] += (live[last, :, None] * applied[last]).sum(axis=0)
+            self.counted_last += live[last].sum(axis=0)
+            self.max_error_last = np.maximum(self.max_error_last, np.where(
+                active[last], np.abs(error[last]).max(axis=2), 0.0).max(axis=0))
+        outside = np.any(np.abs(error) > self.band, axis=2) & active
+        seen = outside.any(axis=0)
+        latest = len(outside) - np.argmax(outside[::-1], axis=0)  # 1 + the last row outside
+        self.last_outside = np.where(seen, k0 + latest, self.last_outside)
         if u_rob is not None:
-            self.e_u += live * np.sum((applied - u_rob) ** 2, axis=1)
+            self.e_u += (live * np.sum((applied - u_rob) ** 2, axis=2)).sum(axis=0)
 
     def results(self, guard: _Guard, tolerance: float, goal_times: np.ndarray
                 ) -> dict[str, Any]:
@@ -466,6 +537,51 @@ class _OnlineMetrics:
         return metrics.limit_figures(self.peaks["u"][b], self.saturated[b] / counted,
                                      self.peaks["v"][b], self.peaks["excursion"][b],
                                      self.effort[b], self.limits.velocity)
+
+
+class _Block:
+    """The last steps of every member, written row by row, added to the metrics a block at a time.
+
+    Per step a few row copies instead of the metrics' thirty-odd array operations (their
+    fixed cost is what a small batch pays per step).
+    """
+
+    def __init__(self, online: _OnlineMetrics, size: int, d: int, steps: int,
+                 compute_e_u: bool) -> None:
+        names = ("q", "v", "error", "u", "applied", *(("u_rob",) if compute_e_u else ()))
+        rows = max(1, min(METRICS_BLOCK, steps,
+                          METRICS_BLOCK_BYTES // (8 * len(names) * size * d)))
+        self.online = online
+        self.arrays = {name: np.empty((rows, size, d)) for name in names}
+        self.active = np.empty((rows, size), dtype=bool)
+        self.first = 0  # the step of row 0
+        self.rows = 0  # rows written
+
+    def add(self, k: int, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, u: np.ndarray,
+            applied: np.ndarray, active: np.ndarray, u_rob: np.ndarray | None) -> None:
+        """Step k (the next one) of every member."""
+        arrays, i = self.arrays, self.rows
+        arrays["q"][i] = q
+        arrays["v"][i] = v
+        np.subtract(q, q_ref, out=arrays["error"][i])
+        arrays["u"][i] = u
+        arrays["applied"][i] = applied
+        if u_rob is not None:
+            arrays["u_rob"][i] = u_rob
+        self.active[i] = active
+        self.rows = i + 1
+        if self.rows == len(self.active):
+            self.flush()
+
+    def flush(self) -> None:
+        """Add the rows written to the metrics."""
+        rows = self.rows
+        if rows:
+            a = {name: values[:rows] for name, values in self.arrays.items()}
+            self.online.add(self.first, a["q"], a["v"], a["error"], a["u"], a["applied"],
+                            self.active[:rows], a.get("u_rob"))
+        self.first += rows
+        self.rows = 0
 
 
 def _progress_bar(steps: int, size: int, progress: bool) -> Any:

@@ -27,14 +27,22 @@ ROBOTS = ("table1", "ur5", "panda")
 BATCH_SIZES = (1, 100, 1000)
 
 
-def _best(function: Callable[[], Any], repeat: int = 5) -> float:
-    """Best wall time of ``repeat`` calls [s] (the least disturbed by the machine)."""
+#: Timed repeats of every figure; the minimum is the least disturbed, the median the typical.
+REPEATS = 5
+
+
+def _timings(function: Callable[[], Any], repeat: int = REPEATS) -> dict[str, float]:
+    """Wall time of ``repeat`` calls: ``min`` and ``median`` [s]."""
     times = []
     for _ in range(repeat):
         start = time.perf_counter()
         function()
         times.append(time.perf_counter() - start)
-    return min(times)
+    return {"min": min(times), "median": float(np.median(times))}
+
+
+def _scaled(timings: dict[str, float], factor: float) -> dict[str, float]:
+    return {key: value * factor for key, value in timings.items()}
 
 
 def _poses(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
@@ -45,44 +53,57 @@ def _poses(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 
 
 def bench_robot(robot: Robot, steps: int = 2000, batch_steps: int = 200,
-                batch_sizes: Sequence[int] = BATCH_SIZES, threads: int = 2) -> dict[str, Any]:
-    """All figures for one arm (``*_us``: microseconds; ``*_ns``: nanoseconds).
+                batch_sizes: Sequence[int] = BATCH_SIZES, threads: int | None = None,
+                repeat: int = REPEATS) -> dict[str, Any]:
+    """Every figure for one arm beside its floor, measured in this one run.
+
+    Each figure is ``{"min": ..., "median": ...}`` over ``repeat`` timed repeats
+    (``*_us``: microseconds; ``*_ns``: nanoseconds); ``ratios`` divides minima.
 
     Args:
         robot: the arm.
         steps: steps per timed single-arm measurement.
-        batch_steps: steps per batch run.
+        batch_steps: steps per batch run (at least 2000 arm-steps: more for small N).
         batch_sizes: arms per batch, one measurement each.
-        threads: worker threads of the batch engine.
+        threads: worker threads of the batch engine and of its floor; None: the cores
+            this process may use (:func:`rnc._executor.available_cores`).
+        repeat: timed repeats of each figure.
 
     Returns:
         The figures, keyed as printed by :func:`table`; ``kernel`` names the neural law's
         kernel and ``kernel_first_call`` what building it cost in this process (see
-        :func:`warm_up`).
+        :func:`warm_up`), which no figure includes.
     """
+    from ._executor import available_cores
     from .tuning import design_gains
 
+    threads = threads or available_cores()
     q0, q_ref = _poses(robot)
     dt = 1e-3
     design = design_gains(robot.mass_matrix(q0), dt)
-    kernel = warm_up(robot.nv, design.neural)
     figures: dict[str, Any] = {
-        **kernel,
-        "aba_call_us": _aba_call_us(robot, q0, steps),
-        "floor_pdg_loop_us_per_step": _floor_loop_us(robot, q0, q_ref, design, steps, dt),
-        "nc_step_us": _controller_step_us(robot, q0, q_ref, design, steps, dt),
-        "nc_closed_loop_us_per_step": _closed_loop_us(robot, q0, q_ref, design, steps, dt),
+        **warm_up(robot.nv, design.neural),
+        "threads": threads, "cores": available_cores(), "repeats": repeat,
         "hidden": design.neural.hidden,
+        "aba_call_us": _aba_call_us(robot, q0, steps, repeat),
+        "floor_pdg_loop_us_per_step": _floor_loop_us(robot, q0, q_ref, design, steps, dt,
+                                                     repeat),
+        "nc_step_us": _controller_step_us(robot, q0, q_ref, design, steps, dt, repeat),
+        "nc_closed_loop_us_per_step": _closed_loop_us(robot, q0, q_ref, design, steps, dt,
+                                                      repeat),
+        "batch": _batch_figures(robot, q0, q_ref, design, batch_steps, batch_sizes, dt,
+                                threads, repeat),
     }
-    batch, setup = _batch_figures(robot, q0, q_ref, design, batch_steps, batch_sizes, dt,
-                                  threads)
-    figures["batch_ns_per_arm_step"] = batch
-    figures["batch_setup_ms"] = setup
+    loop = figures["nc_closed_loop_us_per_step"]["min"]
     figures["ratios"] = {
-        "nc_step_over_aba": figures["nc_step_us"] / figures["aba_call_us"],
-        "nc_closed_loop_over_floor": figures["nc_closed_loop_us_per_step"]
-        / figures["floor_pdg_loop_us_per_step"],
+        "nc_step_over_aba": figures["nc_step_us"]["min"] / figures["aba_call_us"]["min"],
+        "nc_closed_loop_over_floor": loop / figures["floor_pdg_loop_us_per_step"]["min"],
+        **{f"batch_{n}_over_floor": b["ns_per_arm_step"]["min"] / b["floor_ns_per_arm_step"][
+            "min"] for n, b in figures["batch"].items()},
     }
+    if "1" in figures["batch"]:
+        figures["ratios"]["batch_1_over_closed_loop"] = (
+            figures["batch"]["1"]["ns_per_arm_step"]["min"] * 1e-3 / loop)
     return figures
 
 
@@ -111,13 +132,15 @@ def warm_up(dof: int, neural: Any) -> dict[str, Any]:
             "kernel_first_call": report["compile"]}
 
 
-def _aba_call_us(robot: Robot, q0: np.ndarray, steps: int) -> float:
+def _aba_call_us(robot: Robot, q0: np.ndarray, steps: int, repeat: int
+                 ) -> dict[str, float]:
     """Time of one bare ``pin.aba`` call at rest [us]: the floor of any step.
 
     Args:
         robot: the arm.
         q0: the configuration [rad or m].
         steps: calls timed.
+        repeat: timed repeats.
     """
     model = robot.model
     data = model.createData()
@@ -127,11 +150,11 @@ def _aba_call_us(robot: Robot, q0: np.ndarray, steps: int) -> float:
         for _ in range(steps):
             pin.aba(model, data, q0, v0, tau0)
 
-    return _best(aba_calls) / steps * 1e6
+    return _scaled(_timings(aba_calls, repeat), 1e6 / steps)
 
 
 def _floor_loop_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray, design: GainDesign,
-                   steps: int, dt: float) -> float:
+                   steps: int, dt: float, repeat: int) -> dict[str, float]:
     """Time per step of a bare PD + gravity loop in Python [us]: the closed loop's floor.
 
     Args:
@@ -141,6 +164,7 @@ def _floor_loop_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray, design: Gain
         design: the gains; only ``kp`` and ``kd`` are used.
         steps: steps timed.
         dt: the step [s].
+        repeat: timed repeats.
     """
     model = robot.model
     data = model.createData()
@@ -155,11 +179,12 @@ def _floor_loop_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray, design: Gain
             v = v + dt * a
             q = q + dt * v
 
-    return _best(floor_loop) / steps * 1e6
+    return _scaled(_timings(floor_loop, repeat), 1e6 / steps)
 
 
 def _controller_step_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray,
-                        design: GainDesign, steps: int, dt: float) -> float:
+                        design: GainDesign, steps: int, dt: float, repeat: int
+                        ) -> dict[str, float]:
     """Time of one neural controller step, without the plant [us].
 
     Args:
@@ -169,6 +194,7 @@ def _controller_step_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray,
         design: the gains; ``neural`` configures the controller.
         steps: steps timed.
         dt: the step [s].
+        repeat: timed repeats.
     """
     from .controllers.neural import NeuralController
 
@@ -180,11 +206,11 @@ def _controller_step_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray,
         for k in range(steps):
             controller.step(k * dt, q0, v0, q_ref, zeros)
 
-    return _best(controller_steps) / steps * 1e6
+    return _scaled(_timings(controller_steps, repeat), 1e6 / steps)
 
 
 def _closed_loop_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray, design: GainDesign,
-                    steps: int, dt: float) -> float:
+                    steps: int, dt: float, repeat: int) -> dict[str, float]:
     """Time per step of a full :func:`~rnc.simulation.simulate` run [us].
 
     Args:
@@ -194,6 +220,7 @@ def _closed_loop_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray, design: Gai
         design: the gains; ``neural`` configures the controller.
         steps: steps simulated.
         dt: the step [s].
+        repeat: timed repeats.
     """
     from .controllers.neural import NeuralController
     from .plant import Plant
@@ -204,44 +231,69 @@ def _closed_loop_us(robot: Robot, q0: np.ndarray, q_ref: np.ndarray, design: Gai
         simulate(Plant(robot, q0=q0), NeuralController(robot.nv, design.neural),
                  StepReference(tuple(q_ref)), SimulationConfig(duration=(steps - 1) * dt))
 
-    # A whole simulation is slow; three runs suffice to find an undisturbed one.
-    return _best(closed_loop, 3) / steps * 1e6
+    return _scaled(_timings(closed_loop, repeat), 1e6 / steps)
 
 
 def _batch_figures(robot: Robot, q0: np.ndarray, q_ref: np.ndarray, design: GainDesign,
-                   batch_steps: int, batch_sizes: Sequence[int], dt: float,
-                   threads: int) -> tuple[dict[str, float], dict[str, float]]:
-    """Time the batch engine at each size, best of three runs.
+                   batch_steps: int, batch_sizes: Sequence[int], dt: float, threads: int,
+                   repeat: int) -> dict[str, dict[str, Any]]:
+    """The batch engine at each size, beside ``abaInParallel`` + Euler at the same size.
 
     Args:
         robot: the arm.
         q0: every member's start configuration [rad or m].
         q_ref: every member's target configuration [rad or m].
         design: the gains; members differ only in the neural seed.
-        batch_steps: steps per run.
+        batch_steps: steps per run (more for small sizes: 2000 arm-steps at least).
         batch_sizes: members per batch.
         dt: the step [s].
-        threads: worker threads.
+        threads: worker threads of both.
+        repeat: timed repeats.
 
     Returns:
-        Loop time per arm-step [ns] and one-off setup time [ms], each keyed by the size
-        as a string.
+        Per size (a string): ``ns_per_arm_step`` of the loop (the one-off setup apart, in
+        ``setup_ms``) and ``floor_ns_per_arm_step``.
     """
     from .batch import BatchMember, run_batch
     from .runs import run_seeds
 
-    batch, setup = {}, {}
+    figures = {}
     for size in batch_sizes:
+        steps = max(batch_steps, -(-2000 // size))
         members = [BatchMember(tuple(q0), tuple(q_ref),
                                replace(design.neural, seed=run_seeds(seed)[1]))
                    for seed in range(size)]
-        runs = [run_batch(robot, members, duration=(batch_steps - 1) * dt, dt=dt,
-                          threads=threads) for _ in range(3)]
-        best = min(runs, key=lambda r: r.wall_time - r.setup_time)
-        # Per arm-step of the loop; the one-off setup is reported beside it.
-        batch[str(size)] = (best.wall_time - best.setup_time) / (size * batch_steps) * 1e9
-        setup[str(size)] = best.setup_time * 1e3
-    return batch, setup
+        runs = [run_batch(robot, members, duration=(steps - 1) * dt, dt=dt, threads=threads)
+                for _ in range(repeat)]
+        loops = [(r.wall_time - r.setup_time) / (size * steps) * 1e9 for r in runs]
+        figures[str(size)] = {
+            "ns_per_arm_step": {"min": min(loops), "median": float(np.median(loops))},
+            "setup_ms": min(r.setup_time for r in runs) * 1e3,
+            "floor_ns_per_arm_step": _batch_floor_ns(robot, q0, size, steps, dt, threads,
+                                                     repeat),
+        }
+    return figures
+
+
+def _batch_floor_ns(robot: Robot, q0: np.ndarray, size: int, steps: int, dt: float,
+                    threads: int, repeat: int) -> dict[str, float]:
+    """Per arm-step of ``pin.abaInParallel`` + Euler over ``size`` arms [ns]: the batch's floor.
+
+    The batch engine's own layout: (size, d) C-order arrays, whose transposes are the
+    column-major blocks Pinocchio reads and writes without copies.
+    """
+    pool = pin.ModelPool(robot.model, threads)
+    start = np.repeat(q0[None, :], size, axis=0)
+    tau = np.zeros_like(start)
+
+    def floor() -> None:
+        q, v, a = start.copy(), np.zeros_like(start), np.zeros_like(start)
+        for _ in range(steps):
+            pin.abaInParallel(threads, pool, q.T, v.T, tau.T, a.T)
+            v += dt * a
+            q += dt * v
+
+    return _scaled(_timings(floor, repeat), 1e9 / (size * steps))
 
 
 def run(robots: Sequence[str] = ROBOTS, **kwargs: Any) -> dict[str, dict[str, Any]]:
@@ -260,15 +312,33 @@ def kernel_line(figures: dict[str, Any]) -> str:
 
 
 def table(results: dict[str, dict[str, Any]]) -> str:
-    """The figures as a text table, after the kernel that ran."""
-    lines = [kernel_line(next(iter(results.values()))) if results else "",
-             f"{'robot':8s} {'aba':>7s} {'floor':>7s} {'nc step':>8s} {'loop':>7s} "
-             f"{'step/aba':>9s} {'loop/floor':>10s}  batch ns/arm-step (N=...)"]
+    """The figures as a text table, each beside its floor, after the kernel that ran."""
+    if not results:
+        return ""
+    first = next(iter(results.values()))
+    lines = [kernel_line(first),
+             f"threads {first['threads']} (cores available {first['cores']}); "
+             f"min / median of {first['repeats']} repeats; ratio = min / floor's min",
+             f"{'robot':8s} {'figure':24s} {'min':>9s} {'median':>9s}   "
+             f"{'floor':24s} {'min':>9s} {'median':>9s} {'ratio':>6s}"]
+
+    def row(name: str, label: str, value: dict[str, float], floor_label: str,
+            floor: dict[str, float], unit: str) -> str:
+        return (f"{name:8s} {label:24s} {value['min']:7.2f}{unit} {value['median']:7.2f}{unit}"
+                f"   {floor_label:24s} {floor['min']:7.2f}{unit} {floor['median']:7.2f}{unit}"
+                f" {value['min'] / floor['min']:5.2f}x")
+
     for name, f in results.items():
-        batch = ", ".join(f"{n}: {v:.0f}" for n, v in f["batch_ns_per_arm_step"].items())
-        lines.append(
-            f"{name:8s} {f['aba_call_us']:6.2f}us {f['floor_pdg_loop_us_per_step']:6.2f}us "
-            f"{f['nc_step_us']:7.2f}us {f['nc_closed_loop_us_per_step']:6.1f}us "
-            f"{f['ratios']['nc_step_over_aba']:9.1f} "
-            f"{f['ratios']['nc_closed_loop_over_floor']:10.1f}  {batch}")
+        lines.append(row(name, "NC step [us]", f["nc_step_us"], "aba call [us]",
+                         f["aba_call_us"], "us"))
+        lines.append(row(name, "NC closed loop [us]", f["nc_closed_loop_us_per_step"],
+                         "PD+G loop [us]", f["floor_pdg_loop_us_per_step"], "us"))
+        for size, b in f["batch"].items():
+            ns = {key: value * 1e-3 for key, value in b["ns_per_arm_step"].items()}
+            floor = {key: value * 1e-3 for key, value in b["floor_ns_per_arm_step"].items()}
+            lines.append(row(name, f"batch N={size} [us/arm-step]", ns,
+                             "abaInParallel+Euler", floor, "us"))
+        if "batch_1_over_closed_loop" in f["ratios"]:
+            lines.append(f"{name:8s} batch of one / closed loop: "
+                         f"{f['ratios']['batch_1_over_closed_loop']:.2f}x")
     return "\n".join(lines)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -138,21 +139,24 @@ class Plant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.model.nv,):
             raise ConfigError(f"tau must have shape ({self.model.nv},), got {tau.shape}")
-        if not np.all(np.isfinite(tau)):
+        # One product is finite when every entry is (an overflow takes the exact check).
+        if not math.isfinite(tau.dot(tau)) and not np.all(np.isfinite(tau)):
             bad = [n for n, x in zip(self.robot.joint_names, tau, strict=True)
                    if not np.isfinite(x)]
             raise ConfigError(f"tau must be finite; non-finite for joints {bad}")
-        for change in self._schedule.due(self.t, self.config.dt):
-            self.robot.set_link_mass(change.link, change.mass)
-            self.applied_changes.append((self.steps, change.link, change.mass))
+        config = self.config
+        if self._schedule.next_time <= (self.steps + 1) * config.dt:
+            for change in self._schedule.due(self.t, config.dt):
+                self.robot.set_link_mass(change.link, change.mass)
+                self.applied_changes.append((self.steps, change.link, change.mass))
         tau = self.last_applied = np.minimum(np.maximum(tau, self._effort_low),
                                              self.effort_limit)
-        if self.config.noise is not None and self._noise_rng is not None:
-            self.last_disturbance = self.config.noise.sample(self._noise_rng, self.model.nv)
+        if config.noise is not None and self._noise_rng is not None:
+            self.last_disturbance = config.noise.sample(self._noise_rng, self.model.nv)
             tau = tau + self.last_disturbance
-        h = self.config.dt / self.config.substeps
-        for i in range(self.config.substeps):
-            if self.config.integrator == "rk4":
+        h = config.dt / config.substeps
+        for i in range(config.substeps):
+            if config.integrator == "rk4":
                 a = self._rk4(tau, h)
             else:
                 a = pin.aba(self.model, self.data, self.q, self.v, tau).copy()

@@ -411,7 +411,7 @@ def execute(robot: Robot, spec: RunSpec, *, progress: bool = False, label: str |
     return result(rollout)
 
 
-def execute_batch(robot: Robot, specs: Sequence[RunSpec], *, threads: int = 2,
+def execute_batch(robot: Robot, specs: Sequence[RunSpec], *, threads: int | None = None,
                   progress: bool = False) -> BatchResult:
     """Run ``specs`` together through :func:`rnc.batch.run_batch`, same steps as :func:`execute`.
 

@@ -427,6 +427,10 @@ def limit_reason(q: np.ndarray, v: np.ndarray, limits: JointLimits, names: list[
 def divergence_reason(values: np.ndarray, bound: float, what: str, names: list[str],
                       t: float) -> str | None:
     """Why ``values`` ends the run (non-finite or past ``bound``), or None."""
+    # The common case in one product: |x|^2 <= bound^2 bounds every entry, and a NaN or
+    # an infinity (or an overflow) fails it and takes the exact check below.
+    if values.dot(values) <= bound * bound:
+        return None
     bad = ~np.isfinite(values) | (np.abs(values) > bound)
     if not bad.any():
         return None

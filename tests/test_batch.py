@@ -1,6 +1,7 @@
 """The batched engine equals N single runs of the same specs, masks diverging members."""
 
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 import pytest
@@ -43,7 +44,7 @@ def test_batch_equals_single_runs_and_masks_a_diverging_member():
                                    rtol=1e-6)
         np.testing.assert_allclose(result.mean_u_last_second[b], rollout.mean_torque(1.0),
                                    rtol=1e-6, atol=1e-9)
-        assert result.settling_time[b] == pytest.approx(rollout.settling_time(), abs=2e-3)
+        assert result.settling_time[b] == pytest.approx(rollout.settling_time(), abs=1e-9)
     diverged = references[3]
     assert diverged.diverged and result.diverged[3]
     assert result.stop_time[3] == pytest.approx(diverged.duration, abs=2e-3)
@@ -76,3 +77,60 @@ def test_batch_refuses_what_it_cannot_run():
 
 def test_literal_overrides_are_the_literal_config():
     assert NeuralConfig.literal() == NeuralConfig(**LITERAL)
+
+
+def test_metrics_do_not_depend_on_the_block_they_are_added_in(monkeypatch):
+    """Steps added to the metrics one by one or 256 (or 7) at a time: the same results,
+    across a member that diverges mid-block, a load change and the last second."""
+    robot = load_robot("table1")
+    runs = specs()
+    monkeypatch.setattr("rnc.runs.run_batch", partial(run_batch, compute_e_u=True))
+    results = []
+    for rows in (1, 7, 256):
+        monkeypatch.setattr("rnc.batch.METRICS_BLOCK", rows)
+        results.append(execute_batch(robot, runs))
+    reference = results[0]
+    for result in results[1:]:
+        for name in ("rms_error", "rms_error_last_second", "settling_time", "effort_rms",
+                     "mean_u_last_second", "max_error_last_second", "e_u", "final_q"):
+            np.testing.assert_allclose(getattr(result, name), getattr(reference, name),
+                                       rtol=1e-12, atol=0, err_msg=name)
+        assert result.status == reference.status
+        assert result.limits == reference.limits
+        assert result.diverged.tolist() == [False, False, False, True]
+    assert np.all(np.isfinite(reference.e_u[:3]))
+
+
+def test_threads_timed_or_given_give_the_same_runs():
+    robot = load_robot("table1")
+    # Short: two threads on a loaded machine's cores crawl (the reason to time them).
+    runs = [replace(spec, duration=0.3) for spec in specs()[:2]]
+    finals = [execute_batch(robot, runs, threads=threads).final_q for threads in (1, 2, None)]
+    for final in finals[1:]:
+        np.testing.assert_array_equal(final, finals[0])
+
+
+def test_timed_threads_pick_the_faster_and_probe_again(monkeypatch):
+    """Each candidate is timed over PROBE calls; the fastest runs until the next probe."""
+    from rnc import batch
+
+    monkeypatch.setattr("rnc._executor.available_cores", lambda: 2)
+    clock = {"now": 0.0}
+    monkeypatch.setattr(batch.time, "perf_counter", lambda: clock["now"])
+    cost = {1: 1.0, 2: 3.0}  # two threads slower: a loaded machine
+
+    def call(threads):
+        clock["now"] += cost[threads]
+        return threads
+
+    chooser = batch._Threads(None, size=100)
+    assert chooser.choices == (1, 2) and chooser.most == 2
+    probe = 2 * chooser.PROBE
+    used = [chooser.run(call) for _ in range(probe + 10)]
+    assert used[:probe] == [1] * chooser.PROBE + [2] * chooser.PROBE
+    assert set(used[probe:]) == {1}
+    cost.update({1: 5.0, 2: 1.0})  # the load moved: the next probe follows it
+    used = [chooser.run(call) for _ in range(chooser.EVERY)]
+    assert used[-1] == 2
+    assert batch._Threads(3, size=100).choices == (3,)
+    assert batch._Threads(None, size=1).choices == (1,)

@@ -14,8 +14,11 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--robots", nargs="+", default=["table1", "ur5", "panda"],
                         metavar="NAME", help="arms to measure (default: table1 ur5 panda)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--threads", type=_threads, default=2,
-                        help="threads of the batch engine, 1 to 4x the cores "
+    parser.add_argument("--threads", type=_threads, default=None,
+                        help="threads of the batch engine and its floor, 1 to 4x the cores "
+                             "(default: the cores this process may use)")
+    parser.add_argument("--repeat", type=_repeat, default=5,
+                        help="timed repeats of every figure; min and median are printed "
                              "(default: %(default)s)")
     parser.add_argument("--kernel", choices=("auto", "numpy", "numba"), default=None,
                         help="the neural law's kernel (default: RNC_NEURAL_KERNEL, else auto: "
@@ -35,6 +38,16 @@ def _threads(text: str) -> int:
     return value
 
 
+def _repeat(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
 def run(args: argparse.Namespace) -> int:
     """Measure, print."""
     from .. import bench
@@ -44,6 +57,6 @@ def run(args: argparse.Namespace) -> int:
         from ..controllers.neural.kernel import KERNEL_ENV
 
         os.environ[KERNEL_ENV] = args.kernel
-    results = bench.run(args.robots, threads=args.threads)
+    results = bench.run(args.robots, threads=args.threads, repeat=args.repeat)
     print(json.dumps(results, indent=2) if args.json else bench.table(results))
     return 0

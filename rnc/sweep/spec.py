@@ -165,8 +165,8 @@ class Job:
 
     spec: SweepSpec
     runs: tuple[tuple[str, dict[str, Any], int], ...] = field(default_factory=tuple)
-    #: threads of the batched engine running it
-    threads: int = 1
+    #: threads of the batched engine running it (None: chosen by timing, rnc.batch)
+    threads: int | None = 1
 
 
 def run_id(spec: SweepSpec, setting: dict[str, Any], seed: int) -> str:

@@ -1,0 +1,415 @@
+#!/usr/bin/env python3
+"""Scale-out of ``rnc sweep`` over local processes and Dask, and its per-run overhead.
+
+``python scripts/scale_out.py [--seeds 20] [--noise 0 1 5] [--batch-size 1] [--json out.json]``
+
+Runs one study (the ``table1`` arm, ``--seeds`` x ``--noise`` runs of ``--duration`` = 10 s
+of simulated time each) three times, each as its own ``python -m rnc sweep`` process
+timed from the outside (interpreter start, imports and the numba cache load included):
+
+- ``serial``: ``--workers 1``, the sweep's in-process path (its batched engine then gets
+  every core: :func:`rnc._executor.threads_per_worker`);
+- ``workers=2``: ``--workers 2``, two spawned processes (one engine thread each);
+- ``dask``: ``--scheduler`` the address of a ``distributed.LocalCluster(n_workers=2,
+  threads_per_worker=1)`` this script starts first (its start is not in the wall time,
+  its workers' first imports are).
+
+It prints their wall times and speed-ups against ``serial``, and checks that the three
+``runs.csv`` hold the same rows (same run ids, equal texts, numbers within 1e-9).
+
+What a sweep does per run, and so what "overhead" means here: ``rnc sweep`` plans the
+study into jobs (runs of one controller, gain design, dt and hidden size, up to
+``--batch-size`` of them); a job of the neural controller goes through
+:func:`rnc.runs.execute_batch`, which prepares every run (poses, move time and the gain
+design, shared by the runs of one design key) and steps them together in
+:func:`rnc.batch.run_batch`; other controllers run one by one through
+:func:`rnc.runs.execute` (:func:`rnc.simulation.simulate`). After each job its rows are
+appended to ``runs.csv`` (synced); at the end ``summary.json`` is written. The simulation
+itself is the stepping loop of :func:`rnc.batch.run_batch` (its ``wall_time`` minus its
+``setup_time``) or the time in :func:`rnc.simulation.simulate`; everything else is the
+sweep's overhead. The script replays the serial sweep in this process with those functions
+wrapped in timers (after a warm-up sweep, so that imports and the numba load are not in
+it), which splits the in-process time into planning, arm loading, run preparation (gain
+design), batch set-up, CSV appends and the summary. Then
+
+    overhead per run = serial wall time / runs - simulation time / runs
+
+and the figure is that as a share of the simulation time of one run (the cost of a 10 s
+run); the issue's target is below 5 %. The default ``--batch-size 1`` makes every run its
+own job, so that two workers have jobs to share; with the sweep's default (256) a study
+of one controller, gain design, dt and hidden size is a single job, which no number of
+workers splits.
+
+Other load on the machine disturbs the numbers (the serial path's engine runs one thread
+per core, which a busy core slows down many times); rerun when they look off.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+#: The issue's target: the sweep's overhead per run, as a share of the run's simulation.
+TARGET_OVERHEAD = 0.05
+#: Tolerance on each number of ``runs.csv`` between the modes (absolute, and relative).
+TOLERANCE = 1e-9
+
+
+def sweep_flags(args: argparse.Namespace) -> list[str]:
+    """The study's ``rnc sweep`` flags (the same for every mode).
+
+    Args:
+        args: the parsed command line.
+
+    Returns:
+        The flags, without ``--out`` and the executor options.
+    """
+    return ["--robot", args.robot, "--seeds", str(args.seeds),
+            "--duration", str(args.duration), "--noise", *map(str, args.noise),
+            "--controller", *args.controller, "--batch-size", str(args.batch_size),
+            "--no-figures", "--quiet"]
+
+
+def time_cli(flags: Sequence[str], out: Path) -> float:
+    """Run ``python -m rnc sweep`` in a child process; its wall time [s].
+
+    Args:
+        flags: the sweep's flags, executor options included.
+        out: its output folder (must not hold a study yet).
+
+    Returns:
+        The child's wall time, start to exit [s].
+
+    Raises:
+        RuntimeError: the sweep failed (its stderr is in the message).
+    """
+    command = [sys.executable, "-m", "rnc", "sweep", *flags, "--out", str(out)]
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)} exited {done.returncode}:\n{done.stderr}")
+    return wall
+
+
+def read_rows(path: Path) -> dict[str, dict[str, str]]:
+    """The rows of a ``runs.csv`` by run id.
+
+    Args:
+        path: the file.
+
+    Returns:
+        Each row (column to text) under its run id.
+    """
+    with path.open(newline="") as handle:
+        return {row["run_id"]: row for row in csv.DictReader(handle)}
+
+
+def _number(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def compare_rows(reference: dict[str, dict[str, str]],
+                 other: dict[str, dict[str, str]]) -> tuple[list[str], float]:
+    """How ``other`` differs from ``reference``.
+
+    Args:
+        reference: rows by run id (the serial sweep's).
+        other: rows by run id.
+
+    Returns:
+        The differences found (empty: the same rows), and the largest absolute
+        difference of a number.
+    """
+    problems: list[str] = []
+    largest = 0.0
+    if set(reference) != set(other):
+        problems.append(f"run ids differ: {len(set(reference) ^ set(other))} not in both")
+    for rid in sorted(set(reference) & set(other)):
+        for column, text in reference[rid].items():
+            theirs = other[rid].get(column, "")
+            a, b = _number(text), _number(theirs)
+            if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)):
+                if text != theirs:
+                    problems.append(f"{rid} {column}: {text!r} != {theirs!r}")
+                continue
+            largest = max(largest, abs(a - b))
+            if abs(a - b) > TOLERANCE * max(1.0, abs(a)):
+                problems.append(f"{rid} {column}: {a!r} != {b!r}")
+    return problems, largest
+
+
+def run_modes(args: argparse.Namespace, folder: Path) -> list[dict[str, Any]]:
+    """Time the study serially, with two worker processes and on a local Dask cluster.
+
+    Args:
+        args: the parsed command line.
+        folder: where each mode's sweep writes.
+
+    Returns:
+        One record per mode: wall time, speed-up, runs, jobs and the row check.
+    """
+    from distributed import LocalCluster
+
+    flags = sweep_flags(args)
+    modes: list[dict[str, Any]] = []
+    for name, subfolder, extra in (("serial (--workers 1)", "serial", ["--workers", "1"]),
+                                   ("--workers 2", "workers", ["--workers", "2"])):
+        out = folder / subfolder
+        modes.append({"mode": name, "out": out, "wall_s": time_cli([*flags, *extra], out)})
+    start = time.perf_counter()
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        cluster_start = time.perf_counter() - start
+        out = folder / "dask"
+        modes.append({"mode": "dask LocalCluster(2 x 1)", "out": out,
+                      "wall_s": time_cli([*flags, "--scheduler", cluster.scheduler_address],
+                                         out),
+                      "cluster_start_s": cluster_start})
+    reference = read_rows(modes[0]["out"] / "runs.csv")
+    for mode in modes:
+        rows = read_rows(mode["out"] / "runs.csv")
+        problems, largest = compare_rows(reference, rows)
+        mode.update(runs=len(rows), speed_up=modes[0]["wall_s"] / mode["wall_s"],
+                    same_rows=not problems, max_abs_diff=largest, problems=problems[:5])
+        mode["out"] = str(mode["out"])
+    return modes
+
+
+class Timers:
+    """Wall-time totals of wrapped functions, by label."""
+
+    def __init__(self) -> None:
+        self.totals: dict[str, float] = {}
+        self.batch_loop = 0.0
+        self.batch_setup = 0.0
+
+    def wrap(self, label: str, function: Callable[..., Any]) -> Callable[..., Any]:
+        """``function`` that adds its wall time to ``label``'s total.
+
+        Args:
+            label: the total to add to.
+            function: the function to time.
+
+        Returns:
+            The timed function.
+        """
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                self.totals[label] = self.totals.get(label, 0.0) + time.perf_counter() - start
+
+        return timed
+
+    def wrap_batch(self, function: Callable[..., Any]) -> Callable[..., Any]:
+        """:func:`rnc.batch.run_batch` that records its set-up and stepping times.
+
+        Args:
+            function: ``run_batch``.
+
+        Returns:
+            The recording function.
+        """
+
+        def recorded(*args: Any, **kwargs: Any) -> Any:
+            result = function(*args, **kwargs)
+            self.batch_setup += result.setup_time
+            self.batch_loop += result.wall_time - result.setup_time
+            return result
+
+        return recorded
+
+
+@contextlib.contextmanager
+def patched(targets: Sequence[tuple[Any, str, Callable[..., Any]]]) -> Iterator[None]:
+    """Set module attributes for the duration of the block, then restore them.
+
+    Args:
+        targets: (module, attribute name, new value) triples.
+    """
+    saved = [(module, name, getattr(module, name)) for module, name, _ in targets]
+    try:
+        for module, name, value in targets:
+            setattr(module, name, value)
+        yield
+    finally:
+        for module, name, value in saved:
+            setattr(module, name, value)
+
+
+def measure_overhead(args: argparse.Namespace, folder: Path,
+                     serial_wall: float) -> dict[str, Any]:
+    """Split the serial sweep's time into the simulation and the sweep's overhead.
+
+    Replays the serial sweep in this process (``workers=1``, so the same engine threads as
+    the serial mode), after a warm-up sweep of one seed, with the functions it calls
+    wrapped in timers.
+
+    Args:
+        args: the parsed command line.
+        folder: where the in-process sweeps write.
+        serial_wall: the serial mode's wall time [s].
+
+    Returns:
+        The times [s] (totals over the study), the runs, and the overhead per run as a
+        share of a run's simulation, from the serial wall time and in this process.
+    """
+    import rnc.batch
+    import rnc.runs
+    import rnc.simulation
+    import rnc.sweep.execute as execute
+    from rnc import sweep
+
+    spec = sweep.SweepSpec(robot=args.robot, seeds=args.seeds, duration=args.duration,
+                           noise=tuple(args.noise), controller=tuple(args.controller),
+                           batch_size=args.batch_size)
+    sweep.run_sweep(replace(spec, seeds=1), folder / "warm-up")
+    timers = Timers()
+    with patched([
+        (execute, "plan", timers.wrap("planning", execute.plan)),
+        (execute, "load_robot", timers.wrap("arm loading", execute.load_robot)),
+        (execute, "execute_batch", timers.wrap("batched runs", execute.execute_batch)),
+        (execute, "execute", timers.wrap("single runs", execute.execute)),
+        (execute, "append_rows", timers.wrap("runs.csv appends", execute.append_rows)),
+        (execute, "read_rows", timers.wrap("runs.csv reads", execute.read_rows)),
+        (execute, "write_json", timers.wrap("summary.json", execute.write_json)),
+        (rnc.runs, "prepare", timers.wrap("run preparation", rnc.runs.prepare)),
+        (rnc.runs, "run_batch", timers.wrap_batch(rnc.batch.run_batch)),
+        (rnc.runs, "simulate", timers.wrap("single simulation", rnc.simulation.simulate)),
+    ]):
+        start = time.perf_counter()
+        rows = sweep.run_sweep(spec, folder / "in-process")
+        in_process = time.perf_counter() - start
+    t = timers.totals
+    simulation = timers.batch_loop + t.get("single simulation", 0.0)
+    runs = len(rows)
+    parts = {
+        "process start, imports, CLI (serial wall - in-process sweep)": serial_wall - in_process,
+        "planning": t.get("planning", 0.0),
+        "arm loading (per job)": t.get("arm loading", 0.0),
+        "run preparation (poses, move time, gain design)": t.get("run preparation", 0.0),
+        "batch set-up (pools, kernel, buffers)": timers.batch_setup,
+        "rest of the runs' calls": (t.get("batched runs", 0.0) + t.get("single runs", 0.0)
+                                    - t.get("run preparation", 0.0) - timers.batch_setup
+                                    - simulation),
+        "runs.csv appends and reads": t.get("runs.csv appends", 0.0) + t.get("runs.csv reads",
+                                                                             0.0),
+        "summary.json": t.get("summary.json", 0.0),
+    }
+    inside = sum(value for label, value in parts.items() if not label.startswith("process"))
+    parts["rest of the in-process sweep"] = in_process - simulation - inside
+    per_run_simulation = simulation / runs
+    return {
+        "runs": runs,
+        "in_process_sweep_s": in_process,
+        "simulation_s": simulation,
+        "simulation_per_run_s": per_run_simulation,
+        "serial_per_run_s": serial_wall / runs,
+        "overhead_per_run_s": serial_wall / runs - per_run_simulation,
+        "overhead_share": (serial_wall / runs - per_run_simulation) / per_run_simulation,
+        "in_process_overhead_share": (in_process - simulation) / simulation,
+        "parts_s": parts,
+        "target_share": TARGET_OVERHEAD,
+    }
+
+
+def markdown(modes: Sequence[dict[str, Any]], overhead: dict[str, Any] | None,
+             cores: dict[str, int]) -> str:
+    """The report: the modes' table, the row check, the overhead and its parts.
+
+    Args:
+        modes: :func:`run_modes`' records.
+        overhead: :func:`measure_overhead`'s record, or None when skipped.
+        cores: the affinity and CPU counts.
+
+    Returns:
+        Markdown text.
+    """
+    lines = [f"cores: sched_getaffinity {cores['affinity']}, cpu_count {cores['cpu_count']}",
+             "", "| mode | wall time [s] | speed-up | runs | same rows |",
+             "|---|---:|---:|---:|---|"]
+    for m in modes:
+        same = "yes" if m["same_rows"] else "NO: " + "; ".join(m["problems"])
+        lines.append(f"| {m['mode']} | {m['wall_s']:.2f} | {m['speed_up']:.2f} | "
+                     f"{m['runs']} | {same} (max diff {m['max_abs_diff']:.1e}) |")
+    dask = modes[-1]
+    lines.append(f"\n(dask cluster start, not in its wall time: {dask['cluster_start_s']:.2f} s)")
+    if overhead is not None:
+        o = overhead
+        verdict = "met" if o["overhead_share"] < o["target_share"] else "NOT met"
+        lines += ["", f"simulation per 10 s run: {o['simulation_per_run_s']:.3f} s; serial "
+                  f"sweep per run: {o['serial_per_run_s']:.3f} s",
+                  f"overhead per run: {o['overhead_per_run_s']:.3f} s = "
+                  f"{o['overhead_share']:.1%} of a run (target < {o['target_share']:.0%}: "
+                  f"{verdict}); in-process only (no process start): "
+                  f"{o['in_process_overhead_share']:.1%}",
+                  "", "| overhead part (whole study) | time [s] | per run [ms] |",
+                  "|---|---:|---:|"]
+        for label, value in o["parts_s"].items():
+            lines.append(f"| {label} | {value:.3f} | {1e3 * value / o['runs']:.1f} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark; 0 when every mode wrote the same rows.
+
+    Args:
+        argv: the command line (default: ``sys.argv[1:]``).
+
+    Returns:
+        The exit status.
+    """
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default="table1", help="arm (default: %(default)s)")
+    parser.add_argument("--seeds", type=int, default=20, help="seeds per noise level "
+                        "(default: %(default)s)")
+    parser.add_argument("--noise", type=float, nargs="+", default=[0.0, 1.0, 5.0],
+                        help="noise amplitudes [N m] (default: %(default)s)")
+    parser.add_argument("--controller", nargs="+", default=["nc"],
+                        help="controllers (default: %(default)s)")
+    parser.add_argument("--duration", type=float, default=10.0,
+                        help="simulated time of each run [s] (default: %(default)s)")
+    parser.add_argument("--batch-size", type=int, default=1,
+                        help="runs per job (default: %(default)s: one job per run)")
+    parser.add_argument("--no-overhead", action="store_true",
+                        help="skip the in-process overhead measurement")
+    parser.add_argument("--json", type=Path, help="also write the results to this file")
+    args = parser.parse_args(argv)
+    cores = {"affinity": len(os.sched_getaffinity(0)), "cpu_count": os.cpu_count() or 0}
+    with tempfile.TemporaryDirectory(prefix="rnc-scale-out-") as name:
+        folder = Path(name)
+        modes = run_modes(args, folder)
+        overhead = (None if args.no_overhead
+                    else measure_overhead(args, folder, modes[0]["wall_s"]))
+    print(markdown(modes, overhead, cores))
+    if args.json is not None:
+        args.json.write_text(json.dumps({
+            "study": {k: getattr(args, k) for k in ("robot", "seeds", "noise", "controller",
+                                                     "duration", "batch_size")},
+            "sched_getaffinity": cores["affinity"], "cpu_count": cores["cpu_count"],
+            "python": platform.python_version(), "modes": modes, "overhead": overhead,
+        }, indent=2) + "\n")
+    return 0 if all(m["same_rows"] for m in modes) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
