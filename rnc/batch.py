@@ -22,13 +22,11 @@ import pinocchio as pin
 
 from . import _signals, metrics
 from .controllers.neural import NeuralConfig, NeuralKernel
-from .disturbances import LoadChange, LoadSchedule, TorqueNoise
+from .disturbances import NOISE_BLOCK, LoadChange, LoadSchedule, TorqueNoise
 from .exceptions import ConfigError, UnknownNameError
 from .robot import Robot
 from .simulation import ON_LIMIT, divergence_reason, limit_reason
 
-#: Noise draws generated per member at a time (the stream equals one draw per step).
-NOISE_BLOCK = 1024
 #: Steps of every member buffered before they are added to the metrics: at most this many,
 #: and at most METRICS_BLOCK_BYTES of buffer (a large batch needs few to amortise them).
 METRICS_BLOCK = 256

@@ -81,6 +81,7 @@ def reproduce(
     figures: bool = True,
     progress: bool = False,
     log_every: int = 1,
+    figure_workers: int | None = 0,
 ) -> PaperReport:
     """Run the paper's cases; with ``out``, write each case's files as it finishes.
 
@@ -103,6 +104,11 @@ def reproduce(
         progress: show progress bars.
         log_every: each ``.npz`` keeps every N-th step (and the last); the metrics, the
             table and ``summary.json`` cover every step whatever N.
+        figure_workers: processes drawing the figures while the next case runs (PNG
+            rendering takes longer than the runs); None: the cores this process may use;
+            0 or 1: here, one after the other. Workers start from a fork server (or by
+            spawning), which imports the main module again: a script that asks for them
+            needs the ``if __name__ == "__main__":`` guard (``rnc paper`` has it).
 
     Raises:
         UnknownNameError: an unknown case.
@@ -117,41 +123,114 @@ def reproduce(
         "robot": robot.urdf_path.name, "seed": seed, "duration_s": duration, "dt_s": dt,
         "substeps": substeps, "integrator": integrator, "q0_rad": list(PAPER_Q0),
         "q_ref_rad": list(PAPER_QREF), "log_every": log_every}
-    for case in cases:
-        start = time.perf_counter()
-        spec = replace(case.run_spec(duration=duration, dt=dt, seed=seed, substeps=substeps,
-                                     integrator=integrator,
-                                     neural_overrides=neural_overrides or {}),
-                       log_every=log_every)
-        result = execute(robot, spec, progress=progress, label=case.name)
-        summary = result.summary
-        summary["wall_time_s"] = time.perf_counter() - start
-        summary["paper"] = {"E_U": case.paper_e_u, "final_U": list(case.paper_final_u)}
-        config["neural"] = summary["neural"]
-        summaries[case.name], rollouts[case.name] = summary, result.rollout
+    with _Figures(figure_workers if figures and folder is not None else 0) as drawing:
+        for case in cases:
+            start = time.perf_counter()
+            spec = replace(case.run_spec(duration=duration, dt=dt, seed=seed,
+                                         substeps=substeps, integrator=integrator,
+                                         neural_overrides=neural_overrides or {}),
+                           log_every=log_every)
+            result = execute(robot, spec, progress=progress, label=case.name)
+            summary = result.summary
+            summary["wall_time_s"] = time.perf_counter() - start
+            summary["paper"] = {"E_U": case.paper_e_u, "final_U": list(case.paper_final_u)}
+            config["neural"] = summary["neural"]
+            summaries[case.name], rollouts[case.name] = summary, result.rollout
+            if folder is not None:
+                result.rollout.save(folder / f"{case.name}.npz")
+                if figures and not result.rollout.interrupted and len(result.rollout.t):
+                    drawing.submit(_rollout_figure, folder, case.name, case.description,
+                                   result.rollout)
+                    drawing.submit(_movement_figure, folder, case.name, case.description,
+                                   result.rollout, robot)
+            if result.rollout.interrupted:
+                interrupted = result.rollout.stop_reason
+                break
+        report = PaperReport(summaries, rollouts, config, interrupted)
         if folder is not None:
-            _write_case(folder, case.name, case.description, result.rollout, figures, robot)
-        if result.rollout.interrupted:
-            interrupted = result.rollout.stop_reason
-            break
-    report = PaperReport(summaries, rollouts, config, interrupted)
-    if folder is not None:
-        write_json(folder / "summary.json", report.to_json())
-        if figures and interrupted is None:
-            from .plots import plot_paper
-
-            write_figure(folder / "paper.png", plot_paper(rollouts))
+            write_json(folder / "summary.json", report.to_json())
+            if figures and interrupted is None:
+                drawing.submit(_paper_figure, folder, rollouts)
     return report
 
 
-def _write_case(folder: Path, name: str, description: str, rollout: Rollout,
-                figures: bool, robot: Robot) -> None:
-    rollout.save(folder / f"{name}.npz")
-    if figures and not rollout.interrupted and len(rollout.t):
-        from .movement import movement_figure
-        from .plots import plot_rollout
+def _rollout_figure(folder: Path, name: str, description: str, rollout: Rollout) -> None:
+    from .plots import plot_rollout
 
-        write_figure(folder / f"{name}.png", plot_rollout(rollout, f"{name}: {description}"))
-        movement_figure(rollout, robot, folder / f"{name}_movement.png",
-                        title=f"{robot.name}, {name}: {description}")
+    write_figure(folder / f"{name}.png", plot_rollout(rollout, f"{name}: {description}"))
 
+
+def _movement_figure(folder: Path, name: str, description: str, rollout: Rollout,
+                     robot: Robot) -> None:
+    from .movement import movement_figure
+
+    movement_figure(rollout, robot, folder / f"{name}_movement.png",
+                    title=f"{robot.name}, {name}: {description}")
+
+
+def _paper_figure(folder: Path, rollouts: dict[str, Rollout]) -> None:
+    from .plots import plot_paper
+
+    write_figure(folder / "paper.png", plot_paper(rollouts))
+
+
+class _Figures:
+    """Figure jobs, drawn in worker processes while the main one goes on, or here.
+
+    The workers start (and import matplotlib) when the first case begins, from a fork
+    server where there is one, and ignore Ctrl-C: the figures of the cases finished are
+    drawn whatever interrupts the run. Leaving the ``with`` block waits for every job and
+    raises the first job's error.
+    """
+
+    def __init__(self, workers: int | None) -> None:
+        from ._executor import available_cores
+
+        count = available_cores() if workers is None else workers
+        self.pool: Any = None
+        self.jobs: list[Any] = []
+        if count >= 2:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            methods = multiprocessing.get_all_start_methods()
+            context = multiprocessing.get_context(
+                "forkserver" if "forkserver" in methods else "spawn")
+            self.pool = ProcessPoolExecutor(count, mp_context=context,
+                                            initializer=_figure_worker)
+            # Start the workers now, so that they import while the first case runs.
+            self.jobs += [self.pool.submit(_figure_worker_ready) for _ in range(count)]
+
+    def submit(self, function: Any, *args: Any) -> None:
+        if self.pool is None:
+            function(*args)
+        else:
+            self.jobs.append(self.pool.submit(function, *args))
+
+    def __enter__(self) -> _Figures:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.pool is None:
+            return
+        try:
+            for job in self.jobs:
+                job.result()
+        finally:
+            self.pool.shutdown(cancel_futures=True)
+
+
+def _figure_worker() -> None:
+    """A figure worker: Ctrl-C and SIGTERM are the main process's to handle."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from . import movement, plots  # noqa: F401 (imported while the first case runs)
+
+
+def _figure_worker_ready() -> None:
+    """Nothing: a job that makes the pool start its workers."""

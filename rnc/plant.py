@@ -10,7 +10,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from .disturbances import LoadChange, LoadSchedule, TorqueNoise
+from .disturbances import LoadChange, LoadSchedule, NoiseStream, TorqueNoise
 from .exceptions import ConfigError
 from .robot import Robot
 
@@ -112,7 +112,8 @@ class Plant:
         self._initial_robot = self.robot.copy()
         #: (step index, link, mass) of every load change applied so far
         self.applied_changes: list[tuple[int, str, float]] = []
-        self._noise_rng = self.config.noise.generator() if self.config.noise else None
+        self._noise = (NoiseStream(self.config.noise, self.model.nv) if self.config.noise
+                       else None)
         self.effort_limit = effort_limits(self.robot, self.config.effort_limit_scale)
         self._effort_low = -self.effort_limit
         self.last_applied = np.zeros(self.model.nv)
@@ -151,8 +152,8 @@ class Plant:
                 self.applied_changes.append((self.steps, change.link, change.mass))
         tau = self.last_applied = np.minimum(np.maximum(tau, self._effort_low),
                                              self.effort_limit)
-        if config.noise is not None and self._noise_rng is not None:
-            self.last_disturbance = config.noise.sample(self._noise_rng, self.model.nv)
+        if self._noise is not None:
+            self.last_disturbance = self._noise.next()
             tau = tau + self.last_disturbance
         h = config.dt / config.substeps
         for i in range(config.substeps):

@@ -366,6 +366,9 @@ def markdown(modes: Sequence[dict[str, Any]], overhead: dict[str, Any] | None,
                   "|---|---:|---:|"]
         for label, value in o["parts_s"].items():
             lines.append(f"| {label} | {value:.3f} | {1e3 * value / o['runs']:.1f} |")
+        if next(iter(o["parts_s"].values())) < 0:
+            lines.append("\nwarning: the in-process replay took longer than the serial sweep: "
+                         "other load disturbed one of them; rerun")
     return "\n".join(lines)
 
 

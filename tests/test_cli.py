@@ -36,6 +36,28 @@ def test_paper_writes_summary_npz_and_figures(tmp_path, capsys):
     assert "E_U" in table and "paper" in table and "small_noise" in table
 
 
+def test_figures_drawn_in_workers_are_those_drawn_here(tmp_path):
+    names = ("small_noise.png", "small_noise_movement.png", "paper.png")
+    pages = {}
+    for workers in ("2", "0"):
+        out = tmp_path / workers
+        main(["paper", "--out", str(out), "--duration", "0.3", "--quiet", "--scenarios",
+              "small_noise", "--figure-workers", workers])
+        pages[workers] = [(out / name).read_bytes() for name in names]
+    assert pages["2"] == pages["0"]
+
+
+def test_a_figure_job_that_fails_fails_the_reproduction(tmp_path, monkeypatch):
+    from rnc import paper
+
+    def broken(*args):
+        raise RuntimeError("no figure")
+
+    monkeypatch.setattr(paper, "_paper_figure", broken)
+    with pytest.raises(RuntimeError, match="no figure"):
+        paper.reproduce(scenarios=["small_noise"], duration=0.1, out=tmp_path)
+
+
 def test_paper_options_reach_the_controller(tmp_path):
     out = tmp_path / "p"
     assert main(["paper", "--out", str(out), "--duration", "0.2", "--quiet", "--no-figures",

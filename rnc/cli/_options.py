@@ -34,6 +34,22 @@ _DESIGNED_FIELDS = ("lambda1", "lambda2", "psi", "phi_gain", "hidden", "damping"
                     "u_dot_time_constant", "u_dot_weight")
 
 
+def whole_number(minimum: int) -> Any:
+    """An argparse type: a whole number >= ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = minimum - 1
+        if value < minimum:
+            raise argparse.ArgumentTypeError(
+                f"expected a whole number >= {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
 def floats(text: str) -> float | tuple[float, ...]:
     """A number, or comma-separated numbers (one per joint)."""
     try:

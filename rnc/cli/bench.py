@@ -7,6 +7,8 @@ import json
 import os
 from typing import Any
 
+from ._options import whole_number
+
 
 def add_parser(commands: Any) -> None:
     """Register the subcommand."""
@@ -17,7 +19,7 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--threads", type=_threads, default=None,
                         help="threads of the batch engine and its floor, 1 to 4x the cores "
                              "(default: the cores this process may use)")
-    parser.add_argument("--repeat", type=_repeat, default=5,
+    parser.add_argument("--repeat", type=whole_number(1), default=5,
                         help="timed repeats of every figure; min and median are printed "
                              "(default: %(default)s)")
     parser.add_argument("--kernel", choices=("auto", "numpy", "numba"), default=None,
@@ -35,16 +37,6 @@ def _threads(text: str) -> int:
     if not 1 <= value <= most:
         raise argparse.ArgumentTypeError(f"expected a whole number from 1 to {most}, "
                                          f"got {text!r}")
-    return value
-
-
-def _repeat(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
     return value
 
 

@@ -15,6 +15,7 @@ from ._options import (
     check_out_dir,
     export,
     neural_overrides,
+    whole_number,
 )
 
 
@@ -41,6 +42,9 @@ def add_parser(commands: Any) -> None:
                         default="semi_implicit_euler",
                         help="plant integrator (default: %(default)s)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--figure-workers", type=whole_number(0), default=None, metavar="N",
+                        help="processes drawing the figures while the next case runs; 0: "
+                             "draw them in this process (default: the cores available)")
     add_replay_options(parser, "--html-dir", "also write one HTML replay per case here")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     add_neural_options(parser)
@@ -59,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
         scenarios=args.scenarios, seed=args.seed, duration=args.duration, dt=args.dt,
         substeps=args.substeps, integrator=args.integrator,
         neural_overrides=overrides, out=args.out,
-        figures=not args.no_figures, progress=not args.quiet, log_every=args.log_every)
+        figures=not args.no_figures, progress=not args.quiet, log_every=args.log_every,
+        figure_workers=args.figure_workers)
     if report.interrupted is not None:
         print(f"error: {report.interrupted}; partial results in {args.out}",
               file=sys.stderr)
