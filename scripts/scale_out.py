@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Scale-out of ``rnc sweep`` over local processes and Dask, and its per-run overhead.
 
-``python scripts/scale_out.py [--seeds 20] [--noise 0 1 5] [--batch-size 1] [--json out.json]``
+``python scripts/scale_out.py [--seeds 20] [--noise 0 1 5] [--batch-size 1] [--repeat 1]
+[--json out.json]``
 
 Runs one study (the ``table1`` arm, ``--seeds`` x ``--noise`` runs of ``--duration`` = 10 s
 of simulated time each) three times, each as its own ``python -m rnc sweep`` process
@@ -53,6 +54,7 @@ import json
 import math
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -83,26 +85,48 @@ def sweep_flags(args: argparse.Namespace) -> list[str]:
             "--no-figures", "--quiet"]
 
 
-def time_cli(flags: Sequence[str], out: Path) -> float:
-    """Run ``python -m rnc sweep`` in a child process; its wall time [s].
+def time_cli(flags: Sequence[str], out: Path) -> tuple[float, float]:
+    """Run ``python -m rnc sweep`` in a child process; its wall and CPU times [s].
 
     Args:
         flags: the sweep's flags, executor options included.
         out: its output folder (must not hold a study yet).
 
     Returns:
-        The child's wall time, start to exit [s].
+        The child's wall time, start to exit, and the CPU time (user + system) of it and
+        of the processes it waited for (its spawned workers; not a Dask cluster's) [s].
 
     Raises:
         RuntimeError: the sweep failed (its stderr is in the message).
     """
     command = [sys.executable, "-m", "rnc", "sweep", *flags, "--out", str(out)]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} exited {done.returncode}:\n{done.stderr}")
-    return wall
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def best_of(repeat: int, flags: Sequence[str], out: Path) -> dict[str, Any]:
+    """The fastest of ``repeat`` sweeps of the study, each into a fresh folder.
+
+    Args:
+        repeat: how many times to run it.
+        flags: the sweep's flags, executor options included.
+        out: the folder of the first; the others get a suffix.
+
+    Returns:
+        ``out`` (the folder of the first run), the best wall time, its CPU time, and
+        every wall time [s].
+    """
+    times = [time_cli(flags, out if i == 0 else out.with_name(f"{out.name}-{i}"))
+             for i in range(repeat)]
+    wall, cpu = min(times)
+    return {"out": out, "wall_s": wall, "cpu_s": cpu, "walls_s": [t[0] for t in times]}
 
 
 def read_rows(path: Path) -> dict[str, dict[str, str]]:
@@ -172,16 +196,14 @@ def run_modes(args: argparse.Namespace, folder: Path) -> list[dict[str, Any]]:
     for name, subfolder, extra in (("serial (--workers 1)", "serial", ["--workers", "1"]),
                                    ("--workers 2", "workers", ["--workers", "2"])):
         out = folder / subfolder
-        modes.append({"mode": name, "out": out, "wall_s": time_cli([*flags, *extra], out)})
+        modes.append({"mode": name, **best_of(args.repeat, [*flags, *extra], out)})
     start = time.perf_counter()
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:
         cluster_start = time.perf_counter() - start
-        out = folder / "dask"
-        modes.append({"mode": "dask LocalCluster(2 x 1)", "out": out,
-                      "wall_s": time_cli([*flags, "--scheduler", cluster.scheduler_address],
-                                         out),
-                      "cluster_start_s": cluster_start})
+        address = ["--scheduler", cluster.scheduler_address]
+        modes.append({"mode": "dask LocalCluster(2 x 1)", "cluster_start_s": cluster_start,
+                      **best_of(args.repeat, [*flags, *address], folder / "dask")})
     reference = read_rows(modes[0]["out"] / "runs.csv")
     for mode in modes:
         rows = read_rows(mode["out"] / "runs.csv")
@@ -345,12 +367,13 @@ def markdown(modes: Sequence[dict[str, Any]], overhead: dict[str, Any] | None,
         Markdown text.
     """
     lines = [f"cores: sched_getaffinity {cores['affinity']}, cpu_count {cores['cpu_count']}",
-             "", "| mode | wall time [s] | speed-up | runs | same rows |",
-             "|---|---:|---:|---:|---|"]
+             "", "| mode | wall time [s] | speed-up | runs | CPU [s] | same rows |",
+             "|---|---:|---:|---:|---:|---|"]
     for m in modes:
         same = "yes" if m["same_rows"] else "NO: " + "; ".join(m["problems"])
+        cpu = "-" if m["mode"].startswith("dask") else f"{m['cpu_s']:.1f}"
         lines.append(f"| {m['mode']} | {m['wall_s']:.2f} | {m['speed_up']:.2f} | "
-                     f"{m['runs']} | {same} (max diff {m['max_abs_diff']:.1e}) |")
+                     f"{m['runs']} | {cpu} | {same} (max diff {m['max_abs_diff']:.1e}) |")
     dask = modes[-1]
     lines.append(f"\n(dask cluster start, not in its wall time: {dask['cluster_start_s']:.2f} s)")
     if overhead is not None:
@@ -393,6 +416,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="simulated time of each run [s] (default: %(default)s)")
     parser.add_argument("--batch-size", type=int, default=1,
                         help="runs per job (default: %(default)s: one job per run)")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="sweeps per mode, the fastest counts (default: %(default)s)")
     parser.add_argument("--no-overhead", action="store_true",
                         help="skip the in-process overhead measurement")
     parser.add_argument("--json", type=Path, help="also write the results to this file")
