@@ -194,6 +194,19 @@ class Plant:
         """RNEA torque J(q) a + H(q, v) + G(q) of the model in force now [N m]."""
         return pin.rnea(self.model, self.data, q, v, a).copy()
 
+    def inverse_dynamics_rows(self, q: np.ndarray, v: np.ndarray, a: np.ndarray
+                              ) -> np.ndarray:
+        """RNEA of every row, (rows, nv), with the model in force now [N m].
+
+        One ``rneaInParallel`` call (one thread) over the rows: the same torques as
+        :meth:`inverse_dynamics` row by row, bit for bit, in a third of the time. The
+        pool copies the model, so it is made for each call (20-30 us).
+        """
+        q, v, a = (np.ascontiguousarray(x, dtype=float) for x in (q, v, a))
+        out = np.empty_like(q)
+        pin.rneaInParallel(1, pin.ModelPool(self.model, 1), q.T, v.T, a.T, out.T)
+        return out
+
     def inverse_dynamics_along(self, steps: np.ndarray, q: np.ndarray, v: np.ndarray,
                                a: np.ndarray) -> np.ndarray:
         """RNEA row by row, each row with the model that was in force at its step [N m].

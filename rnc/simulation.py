@@ -268,10 +268,7 @@ class _Log:
         def rnea(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
             if along:
                 return plant.inverse_dynamics_along(steps, q, v, a)
-            out = np.empty_like(q)
-            for i in range(len(q)):
-                out[i] = plant.inverse_dynamics(q[i], v[i], a[i])
-            return out
+            return plant.inverse_dynamics_rows(q, v, a)
 
         return {"u_rob": rnea(rows["q"], rows["v"], rows["a"]) - rows["disturbance"],
                 "tau_ref": rnea(rows["q_ref"], rows["v_ref"], rows["a_ref"])}

@@ -15,8 +15,10 @@ timed from the outside (interpreter start, imports and the numba cache load incl
   threads_per_worker=1)`` this script starts first (its start is not in the wall time,
   its workers' first imports are).
 
-It prints their wall times and speed-ups against ``serial``, and checks that the three
-``runs.csv`` hold the same rows (same run ids, equal texts, numbers within 1e-9).
+A one-run sweep goes first, untimed, so that a numba compile (when the kernel's disk cache
+is stale) lands in no mode; ``--repeat N`` runs each mode N times and keeps the fastest.
+It prints their wall times, speed-ups against ``serial`` and CPU times, and checks that
+the three ``runs.csv`` hold the same rows (same run ids, equal texts, numbers within 1e-9).
 
 What a sweep does per run, and so what "overhead" means here: ``rnc sweep`` plans the
 study into jobs (runs of one controller, gain design, dt and hidden size, up to
@@ -70,17 +72,19 @@ TARGET_OVERHEAD = 0.05
 TOLERANCE = 1e-9
 
 
-def sweep_flags(args: argparse.Namespace) -> list[str]:
+def sweep_flags(args: argparse.Namespace, warm_up: bool = False) -> list[str]:
     """The study's ``rnc sweep`` flags (the same for every mode).
 
     Args:
         args: the parsed command line.
+        warm_up: one run of the study's first noise level instead.
 
     Returns:
         The flags, without ``--out`` and the executor options.
     """
-    return ["--robot", args.robot, "--seeds", str(args.seeds),
-            "--duration", str(args.duration), "--noise", *map(str, args.noise),
+    noise = args.noise[:1] if warm_up else args.noise
+    return ["--robot", args.robot, "--seeds", "1" if warm_up else str(args.seeds),
+            "--duration", str(args.duration), "--noise", *map(str, noise),
             "--controller", *args.controller, "--batch-size", str(args.batch_size),
             "--no-figures", "--quiet"]
 
@@ -192,6 +196,9 @@ def run_modes(args: argparse.Namespace, folder: Path) -> list[dict[str, Any]]:
     from distributed import LocalCluster
 
     flags = sweep_flags(args)
+    # A first sweep compiles the neural law with numba when its disk cache is stale (tens
+    # of seconds, once per source change): not in any mode's time.
+    time_cli(sweep_flags(args, warm_up=True), folder / "warm-up")
     modes: list[dict[str, Any]] = []
     for name, subfolder, extra in (("serial (--workers 1)", "serial", ["--workers", "1"]),
                                    ("--workers 2", "workers", ["--workers", "2"])):
@@ -304,7 +311,7 @@ def measure_overhead(args: argparse.Namespace, folder: Path,
     spec = sweep.SweepSpec(robot=args.robot, seeds=args.seeds, duration=args.duration,
                            noise=tuple(args.noise), controller=tuple(args.controller),
                            batch_size=args.batch_size)
-    sweep.run_sweep(replace(spec, seeds=1), folder / "warm-up")
+    sweep.run_sweep(replace(spec, seeds=1), folder / "in-process-warm-up")
     timers = Timers()
     with patched([
         (execute, "plan", timers.wrap("planning", execute.plan)),
