@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 from appendix_a import dynamics
 
+from rnc.catalog import load_robot
 from rnc.disturbances import LoadChange, TorqueNoise
 from rnc.exceptions import ConfigError, UnknownNameError
 from rnc.plant import Plant, PlantConfig
@@ -122,3 +123,13 @@ def test_bad_inputs(table1):
         Plant(table1, PlantConfig(load_changes=(LoadChange("hand", 1.0, 0.0),)))
     with pytest.raises(ConfigError, match="tau must have shape"):
         Plant(table1).step(np.zeros(2))
+
+
+def test_inverse_dynamics_of_rows_is_row_by_row_bit_for_bit():
+    plant = Plant(load_robot("ur5"))
+    rng = np.random.default_rng(3)
+    q, v, a = (rng.normal(size=(40, plant.model.nv)) for _ in range(3))
+    rows = plant.inverse_dynamics_rows(q[::2], v[::2], a[::2])  # strided rows too
+    expected = np.array([plant.inverse_dynamics(*x)
+                         for x in zip(q[::2], v[::2], a[::2], strict=True)])
+    np.testing.assert_array_equal(rows, expected)
