@@ -364,7 +364,8 @@ def settling_time_after(design: GainDesign) -> float:
 
 def execute(robot: Robot, spec: RunSpec, *, progress: bool = False, label: str | None = None,
             checkpoint: Callable[[RunResult], None] | None = None,
-            checkpoint_every: float = 5.0) -> RunResult:
+            checkpoint_every: float = 5.0,
+            plans: dict[RunSpec, Any] | None = None) -> RunResult:
     """Run ``spec`` on ``robot`` and summarise it.
 
     Args:
@@ -375,8 +376,9 @@ def execute(robot: Robot, spec: RunSpec, *, progress: bool = False, label: str |
         checkpoint: receives the partial result every ``checkpoint_every`` seconds of wall
             time (its summary says ``"status": "running"``).
         checkpoint_every: wall time between two checkpoints [s].
+        plans: moves and designs already made for this robot (:func:`prepare`).
     """
-    prepared = prepare(robot, spec, progress=progress)
+    prepared = prepare(robot, spec, plans, progress=progress)
     controller = get_controller(spec.controller).build(ControllerSetup(
         robot, prepared.design, prepared.weight_seed, spec.mass_scale, prepared.effort_limit))
     plant = Plant(robot, prepared.plant_config, q0=prepared.q0)
@@ -412,10 +414,12 @@ def execute(robot: Robot, spec: RunSpec, *, progress: bool = False, label: str |
 
 
 def execute_batch(robot: Robot, specs: Sequence[RunSpec], *, threads: int | None = None,
-                  progress: bool = False) -> BatchResult:
+                  progress: bool = False, plans: dict[RunSpec, Any] | None = None
+                  ) -> BatchResult:
     """Run ``specs`` together through :func:`rnc.batch.run_batch`, same steps as :func:`execute`.
 
-    Specs with equal :meth:`RunSpec.design_key` share one gain design.
+    Specs with equal :meth:`RunSpec.design_key` share one gain design (and with those in
+    ``plans``, which the batch adds its own to: :func:`prepare`).
 
     Raises:
         ConfigError: the specs cannot share a batch (a controller the batch cannot run,
@@ -435,7 +439,7 @@ def execute_batch(robot: Robot, specs: Sequence[RunSpec], *, threads: int | None
                 1, "semi_implicit_euler"):
             raise ConfigError("a batch runs step and quintic references with one "
                               "semi-implicit Euler step per period")
-    plans: dict[RunSpec, Any] = {}
+    plans = {} if plans is None else plans
     prepared = [prepare(robot, spec, plans, progress=progress) for spec in specs]
     if len({p.duration for p in prepared}) != 1:
         raise ConfigError("every run of a batch needs the same duration (give one)")

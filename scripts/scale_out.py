@@ -24,7 +24,7 @@ What a sweep does per run, and so what "overhead" means here: ``rnc sweep`` plan
 study into jobs (runs of one controller, gain design, dt and hidden size, up to
 ``--batch-size`` of them); a job of the neural controller goes through
 :func:`rnc.runs.execute_batch`, which prepares every run (poses, move time and the gain
-design, shared by the runs of one design key) and steps them together in
+design, shared by the runs of one design key within the job) and steps them together in
 :func:`rnc.batch.run_batch`; other controllers run one by one through
 :func:`rnc.runs.execute` (:func:`rnc.simulation.simulate`). After each job its rows are
 appended to ``runs.csv`` (synced); at the end ``summary.json`` is written. The simulation

@@ -33,6 +33,31 @@ def test_workers_and_dask_give_the_same_rows(tmp_path):
     assert _key(on_dask) == _key(serial)
 
 
+def test_each_worker_gets_a_share_of_a_study_that_fits_one_batch():
+    spec = SweepSpec(**{**TINY, "batch_size": 256})
+    assert [len(job.runs) for job in plan(spec, set())] == [8]
+    assert [len(job.runs) for job in plan(spec, set(), parts=2)] == [4, 4]
+    assert [len(job.runs) for job in plan(spec, set(), parts=3)] == [3, 3, 2]
+    assert [len(job.runs) for job in plan(spec, set(), parts=20)] == [1] * 8
+    small = SweepSpec(**TINY)  # batch_size 3 already gives three batches
+    assert [len(job.runs) for job in plan(small, set(), parts=2)] == [3, 3, 2]
+
+
+def test_batches_share_the_designs_of_their_process(tmp_path, monkeypatch):
+    """One batch per run: the design is made once per setting, and the rows are the same."""
+    from rnc import runs
+    from rnc.sweep import execute
+
+    spec = SweepSpec(**{**TINY, "batch_size": 1})
+    reference = run_sweep(SweepSpec(**TINY), tmp_path / "batched")
+    designs = []
+    original = runs._plan
+    monkeypatch.setattr(runs, "_plan", lambda *a, **k: designs.append(1) or original(*a, **k))
+    monkeypatch.setattr(execute, "_PLANS", {})
+    assert _key(run_sweep(spec, tmp_path / "one_by_one")) == _key(reference)
+    assert len(designs) == 2  # one per noise level (a payload is not designed for), not 8
+
+
 def test_interrupted_sweep_resumes_without_recomputing(tmp_path, monkeypatch):
     import rnc.sweep.execute as sweep
 

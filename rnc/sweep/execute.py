@@ -20,16 +20,24 @@ from ..runs import execute, execute_batch
 from .results import COLUMNS, append_rows, read_rows, repair_rows, summarise
 from .spec import Job, SweepSpec, plan, run_spec
 
+#: Moves and gain designs made in this process, per robot (runs.prepare): the batches of a
+#: sweep that differ only in seeds or noise draws share them (a design costs about 50 ms,
+#: 8 % of a 10 s run of table1 when every run is its own batch).
+_PLANS: dict[str, dict[Any, Any]] = {}
+
 
 def run_job(job: Job) -> list[dict[str, Any]]:
     """Run one batch; returns its rows (executed in a worker process or on Dask)."""
     spec = job.spec
     robot = load_robot(spec.robot)
     specs = [run_spec(spec, robot, setting, seed) for _, setting, seed in job.runs]
+    plans = _PLANS.setdefault(spec.robot, {})
+    if len(plans) > 4096:  # a long-lived Dask worker running study after study
+        plans.clear()
     if get_controller(specs[0].controller).batchable:
-        metrics = execute_batch(robot, specs, threads=job.threads).rows()
+        metrics = execute_batch(robot, specs, threads=job.threads, plans=plans).rows()
     else:
-        metrics = [scalar_metrics(execute(robot, s).summary) for s in specs]
+        metrics = [scalar_metrics(execute(robot, s, plans=plans).summary) for s in specs]
     rows = []
     for (rid, setting, seed), metric in zip(job.runs, metrics, strict=True):
         row = {"run_id": rid, "robot": spec.robot, **setting, "seed": seed}
@@ -81,8 +89,9 @@ def _run_locked(spec: SweepSpec, out: Path, rows_path: Path, workers: int, clien
                 progress: Callable[[int, int], None] | None) -> list[dict[str, Any]]:
     done_rows = read_rows(rows_path)
     threads = threads_per_worker(workers, client)
-    jobs = [replace(job, threads=threads) for job in plan(spec, {row["run_id"] for row in
-                                                                 done_rows})]
+    parts = len(client.scheduler_info()["workers"]) if client is not None else workers
+    jobs = [replace(job, threads=threads) for job in plan(
+        spec, {row["run_id"] for row in done_rows}, parts=parts)]
     total = len(jobs)
     if progress:
         progress(0, total)

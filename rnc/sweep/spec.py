@@ -176,8 +176,13 @@ def run_id(spec: SweepSpec, setting: dict[str, Any], seed: int) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
-def plan(spec: SweepSpec, done: set[str]) -> list[Job]:
-    """The batches still to run, skipping ``done`` run ids."""
+def plan(spec: SweepSpec, done: set[str], parts: int = 1) -> list[Job]:
+    """The batches still to run, skipping ``done`` run ids.
+
+    Each group of runs that can share a batch is cut into batches of at most
+    ``spec.batch_size`` runs, and into at least ``parts`` (the workers) of about equal
+    size, so that every worker has a share of a study that would fit in one batch.
+    """
     groups: dict[tuple[Any, ...], list[tuple[str, dict[str, Any], int]]] = {}
     for setting in spec.settings():
         for seed in range(spec.seeds):
@@ -191,8 +196,9 @@ def plan(spec: SweepSpec, done: set[str]) -> list[Job]:
             groups.setdefault(key, []).append((rid, setting, seed))
     jobs = []
     for runs in groups.values():
-        for start in range(0, len(runs), spec.batch_size):
-            jobs.append(Job(spec, tuple(runs[start:start + spec.batch_size])))
+        size = min(spec.batch_size, -(-len(runs) // max(1, parts)))
+        for start in range(0, len(runs), size):
+            jobs.append(Job(spec, tuple(runs[start:start + size])))
     return jobs
 
 
