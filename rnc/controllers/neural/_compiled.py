@@ -54,6 +54,8 @@ _ERRORS: Final = "numpy"
 #
 # Each helper has a loop for one arm and one that runs it over the arms: numba compiles
 # the law's functions for one arm (1-D vectors) and for a batch (2-D), as numpy runs them.
+# The batch loops are written out, not a call of the one-arm loop per arm's view: with
+# views the batched law of table1 took 630 ns per arm at N = 1000 instead of 260.
 
 
 def _is_scalar(value: Any) -> bool:
@@ -87,9 +89,14 @@ def _mv(matrix, vector):
         return mv
     if _ndims(matrix, vector) == (3, 2):
         def mv_batch(matrix, vector):  # pragma: no cover
-            out = np.empty(matrix.shape[:2])
-            for b in range(matrix.shape[0]):
-                _mv_one(matrix[b], vector[b], out[b])
+            count, rows, cols = matrix.shape
+            out = np.empty((count, rows))
+            for b in range(count):
+                for i in range(rows):
+                    total = 0.0
+                    for j in range(cols):
+                        total += matrix[b, i, j] * vector[b, j]
+                    out[b, i] = total
             return out
         return mv_batch
     return None
@@ -115,9 +122,14 @@ def _vm(vector, matrix):
         return vm
     if _ndims(vector, matrix) == (2, 3):
         def vm_batch(vector, matrix):  # pragma: no cover
-            out = np.empty((matrix.shape[0], matrix.shape[2]))
-            for b in range(matrix.shape[0]):
-                _vm_one(vector[b], matrix[b], out[b])
+            count, rows, cols = matrix.shape
+            out = np.empty((count, cols))
+            for b in range(count):
+                for j in range(cols):
+                    total = 0.0
+                    for i in range(rows):
+                        total += vector[b, i] * matrix[b, i, j]
+                    out[b, j] = total
             return out
         return vm_batch
     return None
@@ -137,9 +149,13 @@ def _dot(a, b):
         return lambda a, b: _dot_one(a, b)  # pragma: no cover
     if _ndims(a, b) == (2, 2):
         def dot_batch(a, b):  # pragma: no cover
-            out = np.empty(a.shape[0])
-            for k in range(a.shape[0]):
-                out[k] = _dot_one(a[k], b[k])
+            count, size = a.shape
+            out = np.empty(count)
+            for k in range(count):
+                total = 0.0
+                for i in range(size):
+                    total += a[k, i] * b[k, i]
+                out[k] = total
             return out
         return dot_batch
     return None
@@ -166,9 +182,16 @@ def _mm(a, b):
         return mm
     if _ndims(a, b) == (3, 3):
         def mm_batch(a, b):  # pragma: no cover
-            out = np.empty((a.shape[0], a.shape[1], b.shape[2]))
-            for n in range(a.shape[0]):
-                _mm_one(a[n], b[n], out[n])
+            count, rows, inner = a.shape
+            cols = b.shape[2]
+            out = np.empty((count, rows, cols))
+            for n in range(count):
+                for i in range(rows):
+                    for j in range(cols):
+                        total = 0.0
+                        for k in range(inner):
+                            total += a[n, i, k] * b[n, k, j]
+                        out[n, i, j] = total
             return out
         return mm_batch
     return None
