@@ -224,8 +224,10 @@ def _figure_worker() -> None:
     """A figure worker: Ctrl-C and SIGTERM are the main process's to handle."""
     import signal
 
+    # Ignored: sent to the whole process group, they would kill the figures of the cases
+    # already finished; the main process stops its run and waits for these.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     import matplotlib
 
     matplotlib.use("Agg")

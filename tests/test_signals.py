@@ -99,13 +99,31 @@ def test_two_ctrl_c_in_the_loop_leave_a_loadable_partial_run(tmp_path):
 def test_paper_sigterm_during_a_figure_still_writes_its_summary(tmp_path):
     out = tmp_path / "p"
     done = _run(tmp_path, ("rnc.plots", "plot_rollout"), "SIGTERM",
-                ["paper", "--out", str(out), "--quiet", "--duration", "1"])
+                ["paper", "--out", str(out), "--quiet", "--duration", "1",
+                 "--figure-workers", "0"])
     assert done.returncode == 143
     summary = json.loads((out / "summary.json").read_text())
     # The first case is finished and written; the signal stops the next one at its start.
     assert summary["partial"] is True
     assert summary["scenarios"]["small_noise"]["steps"] == 1001
     assert (out / "small_noise.npz").exists()
+
+
+def test_paper_sigterm_while_workers_draw_keeps_their_figures(tmp_path):
+    """The signal comes as the first case's figures go to the workers: the next case stops,
+    and the figures of the first are drawn and written all the same."""
+    out = tmp_path / "p"
+    done = _run(tmp_path, ("rnc.paper", "_Figures.submit"), "SIGTERM",
+                ["paper", "--out", str(out), "--quiet", "--duration", "1",
+                 "--figure-workers", "2"])
+    assert done.returncode == 143, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["partial"] is True
+    assert summary["scenarios"]["small_noise"]["steps"] == 1001
+    assert (out / "small_noise.png").read_bytes().startswith(b"\x89PNG")
+    assert (out / "small_noise_movement.png").read_bytes().startswith(b"\x89PNG")
+    assert not (out / "paper.png").exists()
+    _no_temporaries(out)
 
 
 def test_compare_stops_at_ctrl_c(tmp_path):

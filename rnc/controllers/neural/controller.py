@@ -47,16 +47,16 @@ class NeuralController(Controller):
         self.kernel = NeuralKernel.from_configs(self.dof, self.config,
                                                 effort_limit=self.effort_limit,
                                                 kernel=self._kernel_choice)
-        # The compiled kernel checks the step's inputs itself, as Controller.step does: its
-        # step then stands in for Controller.step on this instance (numpy: Controller.step).
-        # (object.__setattr__ and __delattr__, not the instance's __dict__: reading that
-        # dictionary would slow every attribute of the numpy kernel's path.)
+        # The compiled kernel checks the step's inputs itself, as Controller.step does, and
+        # hands what it refuses to Controller.step (which converts it or raises).
+        checked = partial(Controller.step, self)
         stepper = getattr(self.kernel, "checked_stepper", None)
-        if getattr(self, "_own_step", False):
-            object.__delattr__(self, "step")  # the previous kernel's
-        if stepper is not None:
-            object.__setattr__(self, "step", stepper(partial(Controller.step, self)))
-        self._own_step = stepper is not None
+        self._step = checked if stepper is None else stepper(checked)
+
+    def step(self, t: float, q: Vec, v: Vec, q_ref: Vec, v_ref: Vec, a_ref: Vec | None = None,
+             u_applied: Vec | None = None) -> Vec:
+        """See :meth:`Controller.step` (the same checks, compiled with the compiled kernel)."""
+        return self._step(t, q, v, q_ref, v_ref, a_ref, u_applied)
 
     @property
     def w1(self) -> np.ndarray:

@@ -256,21 +256,11 @@ class NeuralKernel:
             ConfigError: t did not increase since the previous step.
             SingularJacobianError: J J^T is singular (``strict`` only).
         """
-        # _interval, _previous and _check inline: this is the numpy kernel's hot path.
-        first = self.t_prev is None
-        if first:
-            dt = 0.0
-        else:
-            dt = t - self.t_prev  # type: ignore[operator]
-            if not dt > 0.0:
-                raise ConfigError(f"time must increase between steps: {self.t_prev} -> {t}")
-        previous = u_applied if self.anti_windup and u_applied is not None else self.u_prev
+        dt, first = self._interval(t)
         (command, u, x, u_nc, self.u_dot, self.x_dot, self.dw1, self.dw2, lyap) = control_step(
             self.w1, self.w2, self.dw1, self.dw2, self.u_dot, self.x_dot, self.x_prev,
-            previous, dt, first, q, v, q_ref, v_ref, *self._constants)
-        if self._check_rank and not np.isfinite(self.dw2).all():
-            raise SingularJacobianError(
-                "dU_NC/dW has lost rank (J J^T singular); set a damping > 0")
+            self._previous(u_applied), dt, first, q, v, q_ref, v_ref, *self._constants)
+        self._check()
         self.lyapunov = lyap
         self.t_prev, self.u_prev, self.x_prev, self.u_nc = t, u, x, u_nc
         return command
