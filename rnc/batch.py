@@ -352,8 +352,9 @@ class _Threads:
     arm-step with 2 threads on 2 cores, and UR5's of 1000 ran ABA at 6.1 us per arm with
     2 threads against 1.5 us with 1 while another process kept a core busy. Chosen, each
     candidate (1 thread, and every core) is timed over PROBE calls every EVERY calls, and
-    the fastest (least time of a call) runs until the next probe. The results do not
-    depend on it: each arm's ABA is computed alone.
+    the fastest in total runs until the next probe (the total, not the best call: under
+    load a few calls of two threads are lucky, most are not). The results do not depend
+    on it: each arm's ABA is computed alone.
     """
 
     PROBE = 16
@@ -369,7 +370,7 @@ class _Threads:
         self.most = max(self.choices)
         self.now = self.most
         self.calls = 0
-        self.best: dict[int, float] = {}
+        self.spent: dict[int, float] = {}
 
     def run(self, function: Any, *args: Any) -> Any:
         """``function(*args, threads)``, with the threads of now (timed while probing)."""
@@ -384,10 +385,10 @@ class _Threads:
         start = time.perf_counter()
         result = function(*args, threads)
         spent = time.perf_counter() - start
-        self.best[threads] = min(spent, self.best.get(threads, np.inf))
+        self.spent[threads] = self.spent.get(threads, 0.0) + spent
         if phase == probing - 1:
-            self.now = min(self.best, key=self.best.__getitem__)
-            self.best = {}
+            self.now = min(self.spent, key=self.spent.__getitem__)
+            self.spent = {}
         return result
 
 
