@@ -7,6 +7,7 @@ import json
 import os
 from typing import Any
 
+from ..controllers.neural.kernel import KERNELS
 from ._options import whole_number
 
 
@@ -22,7 +23,7 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--repeat", type=whole_number(1), default=5,
                         help="timed repeats of every figure; min and median are printed "
                              "(default: %(default)s)")
-    parser.add_argument("--kernel", choices=("auto", "numpy", "numba"), default=None,
+    parser.add_argument("--kernel", choices=KERNELS, default=None,
                         help="the neural law's kernel (default: RNC_NEURAL_KERNEL, else auto: "
                              "numba when it imports); the output says which ran")
     parser.set_defaults(handler=run)
