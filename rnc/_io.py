@@ -28,7 +28,10 @@ def write_atomic(path: str | Path, write: Callable[[IO[bytes]], object]) -> Path
             handle.flush()
             os.fsync(handle.fileno())
         os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
+        try:
+            os.replace(tmp, path)
+        except OSError as error:  # say the file asked for, not the temporary one
+            raise type(error)(error.errno, error.strerror, str(path)) from error
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

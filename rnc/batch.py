@@ -428,8 +428,9 @@ class _Guard:
 
     def check(self, values: np.ndarray, what: str, bound: float, t: float) -> None:
         """Stop the active members whose ``values`` are non-finite or past ``bound``."""
-        # The common case in two reductions (a NaN fails both comparisons).
-        if values.max() <= bound and values.min() >= -bound:
+        # The common case in two reductions (a NaN fails both comparisons; an infinity
+        # passes them when the bound is infinite, so that bound takes the exact check).
+        if bound < np.inf and values.max() <= bound and values.min() >= -bound:
             return
         ok = np.isfinite(values).all(axis=1) & (np.abs(values) <= bound).all(axis=1)
         for b in np.flatnonzero(self.active & ~ok):
@@ -484,7 +485,8 @@ class _OnlineMetrics:
         squared = live[..., None] * error * error
         self.sums["err2"] += squared.sum(axis=0)
         self.counted += live.sum(axis=0)
-        self.effort_sum += (live * np.sum(u * u, axis=2)).sum(axis=0)
+        # where, not a product: a stopped member's law may have overflowed (0 * inf).
+        self.effort_sum += np.where(active, np.sum(u * u, axis=2), 0.0).sum(axis=0)
         abs_u = np.abs(u)
         past = np.maximum(np.maximum(q - self.limits.upper, self.limits.lower - q), 0.0)
         # Peaks of non-negative values: an inactive step counts as 0.

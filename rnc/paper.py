@@ -8,8 +8,10 @@
 
 from __future__ import annotations
 
+import signal
 import time
 from collections.abc import Mapping, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -174,13 +176,23 @@ def _paper_figure(folder: Path, rollouts: dict[str, Rollout]) -> None:
     write_figure(folder / "paper.png", plot_paper(rollouts))
 
 
+#: A figure pool whose workers or fork server were stopped: EOFError or an OSError
+#: (connection refused) when one stopped as it started. A job's own OSError is raised
+#: again when the job is drawn here.
+_BROKEN = (BrokenProcessPool, EOFError, OSError)
+
+
 class _Figures:
     """Figure jobs, drawn in worker processes while the main one goes on, or here.
 
     The workers start (and import matplotlib) when the first case begins, from a fork
-    server where there is one, and ignore Ctrl-C: the figures of the cases finished are
-    drawn whatever interrupts the run. Leaving the ``with`` block waits for every job and
-    raises the first job's error.
+    server where there is one, and ignore Ctrl-C, which a terminal sends to the whole
+    process group. A signal that stops them anyway (SIGTERM to the group from ``timeout``
+    or a job scheduler, which also stops the fork server; Ctrl-C while a worker is still
+    starting) breaks the pool: the jobs it had not finished, and any submitted after, are
+    drawn here, so that the figures of the finished cases are written whatever the signal
+    (the command then exits as interrupted). Leaving the ``with`` block waits for every job
+    and raises the first job's own error.
     """
 
     def __init__(self, workers: int | None) -> None:
@@ -188,7 +200,7 @@ class _Figures:
 
         count = available_cores() if workers is None else workers
         self.pool: Any = None
-        self.jobs: list[Any] = []
+        self.jobs: list[tuple[Any, Any, tuple[Any, ...]]] = []  # future, function, args
         if count >= 2:
             import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
@@ -199,35 +211,41 @@ class _Figures:
             self.pool = ProcessPoolExecutor(count, mp_context=context,
                                             initializer=_figure_worker)
             # Start the workers now, so that they import while the first case runs.
-            self.jobs += [self.pool.submit(_figure_worker_ready) for _ in range(count)]
+            for _ in range(count):
+                self.submit(_figure_worker_ready)
 
     def submit(self, function: Any, *args: Any) -> None:
-        if self.pool is None:
-            function(*args)
-        else:
-            self.jobs.append(self.pool.submit(function, *args))
+        if self.pool is not None:
+            try:
+                self.jobs.append((self.pool.submit(function, *args), function, args))
+                return
+            except _BROKEN:  # the workers were stopped: this job and the next ones here
+                self.pool.shutdown(wait=False, cancel_futures=True)
+                self.pool = None
+        function(*args)
 
     def __enter__(self) -> _Figures:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self.pool is None:
-            return
         try:
-            for job in self.jobs:
-                job.result()
+            for future, function, args in self.jobs:
+                try:
+                    future.result()
+                except _BROKEN:
+                    function(*args)
         finally:
-            self.pool.shutdown(cancel_futures=True)
+            if self.pool is not None:
+                self.pool.shutdown(cancel_futures=True)
 
 
 def _figure_worker() -> None:
-    """A figure worker: Ctrl-C and SIGTERM are the main process's to handle."""
-    import signal
+    """A figure worker: Ctrl-C is the main process's to handle.
 
-    # Ignored: sent to the whole process group, they would kill the figures of the cases
-    # already finished; the main process stops its run and waits for these.
+    From a terminal it reaches the whole process group; ignored here, the figures of the
+    finished cases are drawn while the main process stops its run.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     import matplotlib
 
     matplotlib.use("Agg")

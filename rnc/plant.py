@@ -140,8 +140,8 @@ class Plant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.model.nv,):
             raise ConfigError(f"tau must have shape ({self.model.nv},), got {tau.shape}")
-        # One product is finite when every entry is (an overflow takes the exact check).
-        if not math.isfinite(tau.dot(tau)) and not np.all(np.isfinite(tau)):
+        # One sum is finite when every entry is (an overflow takes the exact check).
+        if not math.isfinite(tau.sum()) and not np.all(np.isfinite(tau)):
             bad = [n for n, x in zip(self.robot.joint_names, tau, strict=True)
                    if not np.isfinite(x)]
             raise ConfigError(f"tau must be finite; non-finite for joints {bad}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -191,6 +192,7 @@ class _Log:
     def __init__(self, plant: Plant, steps: int, tolerance: float, log_every: int,
                  band: np.ndarray, goal_time: float | None = None) -> None:
         self.plant = plant
+        self.first_step = plant.steps  # the plant's step count at the log's first row
         self.goal_time = goal_time
         self.tolerance = tolerance
         self.every = log_every
@@ -262,6 +264,7 @@ class _Log:
         """U_Rob = RNEA(q, v, a) - disturbance and RNEA(q_ref, v_ref, a_ref) of the rows."""
         plant = self.plant
         changes = plant.applied_changes
+        first += self.first_step  # the plant counts its steps (and changes) from its start
         along = bool(changes) and changes[-1][0] > first  # the payload changed in the block
         steps = first + np.arange(len(rows["q"]))
 
@@ -425,8 +428,10 @@ def divergence_reason(values: np.ndarray, bound: float, what: str, names: list[s
                       t: float) -> str | None:
     """Why ``values`` ends the run (non-finite or past ``bound``), or None."""
     # The common case in one product: |x|^2 <= bound^2 bounds every entry, and a NaN or
-    # an infinity (or an overflow) fails it and takes the exact check below.
-    if values.dot(values) <= bound * bound:
+    # an infinity (or an overflow) fails it and takes the exact check below; a bound whose
+    # square is not finite takes the exact check.
+    limit = bound * bound
+    if limit < math.inf and values.dot(values) <= limit:
         return None
     bad = ~np.isfinite(values) | (np.abs(values) > bound)
     if not bad.any():

@@ -311,3 +311,38 @@ def test_help_defaults_of_the_formatter(capsys):
     assert "a switch --repeat" in help_text and "repeatable --bare" in help_text
     assert "--bare BARE default: 7" in help_text
     assert "keep\n  as written" in parser.format_help()
+
+
+def test_figures_whose_workers_were_stopped_are_drawn_here():
+    """A signal to the process group can stop the figure workers (or their fork server):
+    the jobs they had not finished, and those submitted after, are drawn in the process."""
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+
+    from rnc import paper
+
+    class Stopped:
+        def __init__(self, at_submit):
+            self.at_submit, self.shut = at_submit, False
+
+        def submit(self, function, *args):
+            if self.at_submit:
+                raise EOFError("a worker stopped as it started")
+            future = Future()
+            future.set_exception(BrokenProcessPool("stopped"))
+            return future
+
+        def shutdown(self, **options):
+            self.shut = True
+
+    for at_submit in (False, True):
+        drawn = []
+        with paper._Figures(0) as drawing:
+            drawing.pool = pool = Stopped(at_submit)
+            drawing.submit(drawn.append, "first")
+            drawing.submit(drawn.append, "second")
+        assert drawn == ["first", "second"] and pool.shut
+    with pytest.raises(ValueError, match="its own"), paper._Figures(0) as drawing:
+        failed = Future()
+        failed.set_exception(ValueError("its own error"))
+        drawing.jobs.append((failed, drawn.append, ("never",)))

@@ -133,3 +133,22 @@ def test_inverse_dynamics_of_rows_is_row_by_row_bit_for_bit():
     expected = np.array([plant.inverse_dynamics(*x)
                          for x in zip(q[::2], v[::2], a[::2], strict=True)])
     np.testing.assert_array_equal(rows, expected)
+
+
+def test_a_run_continued_after_a_load_change_logs_the_model_in_force():
+    """simulate() twice on one plant: the second log's U_Rob uses the payload of each step
+    (the plant counts its steps, and its load changes, from its own start)."""
+    from rnc.catalog import PAPER_Q0, PAPER_QREF
+    from rnc.controllers.neural import NeuralController
+    from rnc.references import StepReference
+    from rnc.simulation import SimulationConfig, simulate
+
+    config = PlantConfig(load_changes=(LoadChange("link3", 3.0, 0.1),))
+    plant = Plant(load_robot("table1"), config, q0=PAPER_Q0)
+    controller, reference = NeuralController(3), StepReference(PAPER_QREF)
+    simulate(plant, controller, reference, SimulationConfig(duration=0.2))
+    second = simulate(plant, controller, reference, SimulationConfig(duration=0.3))
+    assert plant.applied_changes == [(100, "link3", 3.0)]
+    expected = np.array([plant.inverse_dynamics(*x) for x in zip(
+        second.q, second.v, second.a, strict=True)]) - second.disturbance
+    np.testing.assert_allclose(second.u_rob, expected, rtol=0, atol=1e-9)

@@ -113,9 +113,10 @@ def test_paper_sigterm_while_workers_draw_keeps_their_figures(tmp_path):
     """The signal comes as the first case's figures go to the workers: the next case stops,
     and the figures of the first are drawn and written all the same."""
     out = tmp_path / "p"
+    # Submits 1 and 2 start the two workers; the third is the first case's first figure.
     done = _run(tmp_path, ("rnc.paper", "_Figures.submit"), "SIGTERM",
                 ["paper", "--out", str(out), "--quiet", "--duration", "1",
-                 "--figure-workers", "2"])
+                 "--figure-workers", "2"], after=3)
     assert done.returncode == 143, done.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["partial"] is True

@@ -63,3 +63,27 @@ def test_a_deep_file_refused_says_error_first(tmp_path: Path, encoding: str) -> 
                           timeout=120, check=False)
     assert done.returncode == 2
     assert done.stderr.startswith("error:"), done.stderr[:300]
+
+
+@pytest.mark.parametrize("values, bound, stops", [
+    ((np.inf, 0.0), 1e160, True),  # a bound whose square overflows
+    ((1e250, 0.0), 1e200, True),
+    ((np.nan, 0.0), np.inf, True),
+    ((np.inf, 0.0), np.inf, True),
+    ((1e300, -1e300), np.inf, False),
+    ((3.0, -4.0), 5.0, False),  # |x| = 5: the fast path's edge
+    ((3.0, -4.1), 5.0, False),  # |x| > 5, every entry inside: the exact check decides
+    ((3.0, -5.1), 5.0, True),
+])
+def test_divergence_checks_are_exact_at_any_bound(values, bound, stops):
+    """The single run's check and the batch's agree with the exact test for every bound."""
+    from rnc.batch import _Guard
+    from rnc.simulation import divergence_reason
+
+    array = np.array(values)
+    exact = not (np.isfinite(array).all() and (np.abs(array) <= bound).all())
+    assert exact == stops
+    assert (divergence_reason(array, bound, "q", ["a", "b"], 0.0) is not None) == stops
+    guard = _Guard(1, ["a", "b"], "report", None)
+    guard.check(array[None, :], "q", bound, 0.0)
+    assert bool(guard.diverged[0]) == stops
