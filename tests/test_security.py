@@ -212,6 +212,15 @@ def test_outputs_follow_the_umask(tmp_path, umask, mode):
     assert json.loads(path.read_text()) == {"a": 1}
 
 
+def test_a_failed_write_names_the_file_and_leaves_no_temporary(tmp_path):
+    from rnc._io import write_json
+
+    (tmp_path / "x.json").mkdir()
+    with pytest.raises(IsADirectoryError, match=re.escape(str(tmp_path / "x.json"))):
+        write_json(tmp_path / "x.json", {"a": 1})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.json"]
+
+
 def test_percent_escapes_cannot_climb_out(world):
     """A folder literally named a%2Fb%2F...%2Fj: decoded it is ten folders, as written one.
     Ten ".." then stay inside for a reader that decodes (a decoy is there) and climb to "/"
