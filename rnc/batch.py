@@ -217,7 +217,7 @@ def run_batch(
         record.flush()
     if bar is not None:
         bar.close()
-    final_error = np.abs(measured - loop.references.goal)
+    final_error = np.abs(measured - loop.end)
     return BatchResult(
         final_q=measured, final_error=final_error, final_u=u, final_u_nc=loop.kernel.u_nc.copy(),
         diverged=guard.diverged, stop_time=guard.stop_time, stop_reason=guard.stop_reason,
@@ -247,7 +247,10 @@ class _Loop:
                                                 effort_limit=self.effort)
         self.payloads = _Payloads(base, members, threads)
         self.noise = _NoiseBlocks(members, d)
-        self.online = _OnlineMetrics(self.q0, self.references.goal, self.effort,
+        # Judged as a single run is: against the reference at t_f (a move longer than the
+        # run has not reached its goal then).
+        self.end = self.references((self.steps - 1) * dt)[0]
+        self.online = _OnlineMetrics(self.q0, self.end, self.effort,
                                      robot.joint_limits, self.steps, dt, compute_e_u)
         self._acceleration = np.zeros_like(self.q0)  # C order: .T is the (d, N) block
 

@@ -134,3 +134,22 @@ def test_timed_threads_pick_the_faster_and_probe_again(monkeypatch):
     assert used[-1] == 2
     assert batch._Threads(3, size=100).choices == (3,)
     assert batch._Threads(None, size=1).choices == (1,)
+
+
+def test_a_move_longer_than_the_run_is_judged_as_a_single_run_judges_it():
+    """Final error and settling against the reference at t_f, not the move's goal.
+
+    With m = 8: at the paper's m = 1 the two routes' last-bit differences in the reference
+    grow to 5e-7 rad over the move (J J^T near-singular, see README), which would hide
+    nothing here but a tolerance.
+    """
+    robot = load_robot("table1")
+    small = SCENARIOS["small_noise"]
+    runs = [replace(small.run_spec(duration=1.0, seed=s, neural_overrides={"hidden": 8}),
+                    reference="quintic", move_time=m) for s, m in enumerate((0.3, 2.5))]
+    result = execute_batch(robot, runs)
+    for b, spec in enumerate(runs):
+        rollout = execute(robot, spec).rollout
+        np.testing.assert_allclose(result.final_error[b], rollout.final_error(), atol=1e-9)
+        assert result.settling_time[b] == pytest.approx(rollout.settling_time(), abs=1e-9,
+                                                        nan_ok=True)
