@@ -34,14 +34,17 @@ _DESIGNED_FIELDS = ("lambda1", "lambda2", "psi", "phi_gain", "hidden", "damping"
                     "u_dot_time_constant", "u_dot_weight")
 
 
-def whole_number(minimum: int) -> Any:
-    """An argparse type: a whole number >= ``minimum``."""
+def whole_number(minimum: int, maximum: int | None = None) -> Any:
+    """An argparse type: a whole number >= ``minimum`` (and <= ``maximum`` when given)."""
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             value = minimum - 1
+        if maximum is not None and not minimum <= value <= maximum:
+            raise argparse.ArgumentTypeError(
+                f"expected a whole number from {minimum} to {maximum}, got {text!r}")
         if value < minimum:
             raise argparse.ArgumentTypeError(
                 f"expected a whole number >= {minimum}, got {text!r}")
@@ -333,20 +336,10 @@ def export(rollout: Any, robot: Any, path: Path, fps: float, title: str,
 
 def add_log_every_option(parser: argparse.ArgumentParser) -> None:
     """``--log-every N``: the run file keeps every N-th step; the metrics cover them all."""
-    parser.add_argument("--log-every", type=_positive_int, default=1, metavar="N",
+    parser.add_argument("--log-every", type=whole_number(1), default=1, metavar="N",
                         help="log every N-th control step (and the last) to the run file, "
                              "for long or fine runs; the metrics are computed over every "
                              "step whatever N")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return value
 
 
 def _effort_limits(text: str) -> float | None:

@@ -17,7 +17,8 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--robots", nargs="+", default=["table1", "ur5", "panda"],
                         metavar="NAME", help="arms to measure (default: table1 ur5 panda)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--threads", type=_threads, default=None,
+    parser.add_argument("--threads", type=whole_number(1, 4 * (os.cpu_count() or 1)),
+                        default=None,
                         help="threads of the batch engine and its floor, 1 to 4x the cores "
                              "(default: the cores this process may use)")
     parser.add_argument("--repeat", type=whole_number(1), default=5,
@@ -27,18 +28,6 @@ def add_parser(commands: Any) -> None:
                         help="the neural law's kernel (default: RNC_NEURAL_KERNEL, else auto: "
                              "numba when it imports); the output says which ran")
     parser.set_defaults(handler=run)
-
-
-def _threads(text: str) -> int:
-    most = 4 * (os.cpu_count() or 1)
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if not 1 <= value <= most:
-        raise argparse.ArgumentTypeError(f"expected a whole number from 1 to {most}, "
-                                         f"got {text!r}")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:
