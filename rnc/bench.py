@@ -38,7 +38,11 @@ def _timings(function: Callable[[], Any], repeat: int = REPEATS) -> dict[str, fl
         start = time.perf_counter()
         function()
         times.append(time.perf_counter() - start)
-    return {"min": min(times), "median": float(np.median(times))}
+    return _spread(times)
+
+
+def _spread(values: Sequence[float]) -> dict[str, float]:
+    return {"min": min(values), "median": float(np.median(values))}
 
 
 def _scaled(timings: dict[str, float], factor: float) -> dict[str, float]:
@@ -267,7 +271,7 @@ def _batch_figures(robot: Robot, q0: np.ndarray, q_ref: np.ndarray, design: Gain
                 for _ in range(repeat)]
         loops = [(r.wall_time - r.setup_time) / (size * steps) * 1e9 for r in runs]
         figures[str(size)] = {
-            "ns_per_arm_step": {"min": min(loops), "median": float(np.median(loops))},
+            "ns_per_arm_step": _spread(loops),
             "setup_ms": min(r.setup_time for r in runs) * 1e3,
             "floor_ns_per_arm_step": _batch_floor_ns(robot, q0, size, steps, dt, threads,
                                                      repeat),
