@@ -146,10 +146,9 @@ class Plant:
                    if not np.isfinite(x)]
             raise ConfigError(f"tau must be finite; non-finite for joints {bad}")
         config = self.config
-        if self._schedule.next_time <= (self.steps + 1) * config.dt:
-            for change in self._schedule.due(self.t, config.dt):
-                self.robot.set_link_mass(change.link, change.mass)
-                self.applied_changes.append((self.steps, change.link, change.mass))
+        for change in self._schedule.due(self.t, config.dt):
+            self.robot.set_link_mass(change.link, change.mass)
+            self.applied_changes.append((self.steps, change.link, change.mass))
         tau = self.last_applied = np.minimum(np.maximum(tau, self._effort_low),
                                              self.effort_limit)
         if self._noise is not None:
