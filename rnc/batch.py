@@ -266,16 +266,16 @@ class _References:
 
     def __init__(self, start: np.ndarray, goal: np.ndarray,
                  move_times: Sequence[float | None]) -> None:
-        self.start, self.goal = start, goal
+        self.start = start
         self.delta = goal - start
         self.move_time = np.array([np.inf if m is None else m for m in move_times])[:, None]
-        self.steps_only = bool(np.all(np.isinf(self.move_time)))
+        # When every move has ended (at once for steps only), the reference stands still.
         self._moves_end = float(np.max(np.where(np.isinf(self.move_time), 0.0, self.move_time)))
         self._still = (goal, np.zeros_like(goal))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """q_ref [rad] and v_ref [rad/s] of every member at t [s]."""
-        if self.steps_only or t >= self._moves_end:
+        if t >= self._moves_end:
             return self._still
         step = np.isinf(self.move_time)
         u = np.clip(t / np.where(step, 1.0, self.move_time), 0.0, 1.0)
