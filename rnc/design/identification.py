@@ -64,13 +64,13 @@ def identify_inertia(
     that reads a non-positive column or does not move at the longest window (stiction
     above the pulse) has its pulse raised fourfold, up to half its effort limit, and never
     shrunk back to the pulse stiction held; one still held at that pulse gets no gravity
-    (stiction holds it). Each
-    repeat starts again from the pose at rest (in simulation, :meth:`Plant.reset_state`;
-    on a robot, after bringing it back), and repeats average out the noise. The window at
-    rest measures a_0 = -M^-1 G(q): the gravity estimate (zero where stiction holds the
-    arm). The measured M^-1 is symmetrised and its eigenvalues floored at ``floor`` times
-    the largest, so that noise cannot make the estimate indefinite. Uses only
-    ``plant.step`` and ``plant.measure``: no model.
+    (stiction holds it). Each repeat starts again from the pose at rest (in simulation,
+    :meth:`Plant.reset_state`; on a robot, after bringing it back), and repeats average
+    out the noise (two repeats that read the same positions, as in a noiseless
+    simulation, end them). The window at rest measures a_0 = -M^-1 G(q): the gravity
+    estimate (zero where stiction holds the arm). The measured M^-1 is symmetrised and
+    its eigenvalues floored at ``floor`` times the largest, so that noise cannot make the
+    estimate indefinite. Uses only ``plant.step`` and ``plant.measure``: no model.
 
     Args:
         plant: the arm, at the pose of interest and at rest.
@@ -175,14 +175,20 @@ class _Probe:
 
     def column(self, joint: int, pulse: float, size: int) -> tuple[np.ndarray, np.ndarray]:
         """Column ``joint`` of M^-1 and the acceleration at rest, from windows of ``size``."""
-        d, dt = self.plant.model.nv, self.plant.config.dt
+        dt = self.plant.config.dt
         profile = np.zeros(size)
         profile[: max(1, size // 2)] = 1.0
         weight = dt * dt * float(np.sum((size - np.arange(size)) * profile))
-        moves = [np.zeros(d) for _ in range(3)]
+        readings = []
         for _ in range(self.repeats):
-            for k, level in enumerate((0.0, pulse, 2.0 * pulse)):
-                moves[k] += self._window(joint, level * profile) / self.repeats
+            readings.append([self._window(joint, level * profile)
+                             for level in (0.0, pulse, 2.0 * pulse)])
+            if len(readings) == 2 and np.array_equal(readings[0], readings[1]):
+                # Nothing random in the arm or its sensors (a noiseless simulation):
+                # more repeats would read the same positions again.
+                del readings[1]
+                break
+        moves = np.mean(readings, axis=0)
         rest = moves[0] / (dt * dt * size * (size + 1) / 2)
         return (moves[2] - moves[1]) / (pulse * weight), rest
 

@@ -13,12 +13,11 @@ Friction, stable at any period and without chatter:
 - viscous B, implicit: (M + A) (v_(k+1) - v_k) / h = tau - c - B v_(k+1), solved by ABA with
   the rotor inertia A raised by h B and the torque tau - B v_k (the way MuJoCo integrates
   joint damping);
-- Coulomb F_c with stiction: the torque that would stop each joint within the step,
-  -(v_k + h a_free) / (h (M^-1)_jj), clipped to +/- F_c (a joint sticks while the rest of
-  its torques stay within F_c, else slides against F_c), then a = a_free + M^-1 f. Exact
-  for one joint (it stops at rest, the linear decay of a free joint is F_c / I); for coupled
-  joints the stopping torque is each joint's own, so a joint may creep where a coupled
-  solve would hold it.
+- Coulomb F_c with stiction: the friction torques that stop the joints within the step
+  where F_c can, solved jointly for coupled joints (:func:`coulomb`), then
+  a = a_free + M^-1 f: a joint sticks while the rest of its torques stay within F_c, else
+  slides against F_c; exact for one joint (it stops at rest, the linear decay of a free
+  joint is F_c / I).
 
 Positions are one per joint (:mod:`rnc.urdf.coordinates`), a continuous joint's as its
 unwrapped angle. The world also holds Pinocchio's configuration, which ABA reads: a
@@ -265,6 +264,16 @@ def coulomb(inverse: np.ndarray, v: np.ndarray, a: np.ndarray, h: float,
             limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Coulomb friction with stiction over one step: (accelerations, friction torques).
 
+    The friction torques f, |f_j| <= F_j, that leave each joint at rest at the step's end
+    where they can (v_(k+1),j = 0 while |f_j| < F_j, else sliding against F_j): the box-
+    constrained minimum of the kinetic energy at v_(k+1) = v_k + h (a + M^-1 f), the
+    maximum-dissipation friction MuJoCo and Bullet solve. A few sweeps of projected
+    Gauss-Seidel (each joint's update is the torque that stops it alone, clipped) find
+    which joints stick; the sticking joints' torques are then solved exactly given the
+    sliding ones, and the optimality conditions checked, more sweeps where they fail. One
+    sweep alone is exact for one joint, but lets a joint its own friction holds creep
+    through the others' torques.
+
     Args:
         inverse: M^-1 of each arm, (N, d, d) [1/(kg m^2)].
         v: velocities, (N, d) [rad/s].
@@ -272,10 +281,73 @@ def coulomb(inverse: np.ndarray, v: np.ndarray, a: np.ndarray, h: float,
         h: the step [s].
         limit: F_c per joint, (N, d) [N m].
     """
-    diagonal = np.diagonal(inverse, axis1=1, axis2=2)
-    stop = -(v + h * a) / (h * diagonal)
-    torque = np.minimum(np.maximum(stop, -limit), limit)
+    limit = np.broadcast_to(limit, v.shape)
+    start = v + h * a  # v_(k+1) without Coulomb friction
+    torque = np.zeros_like(start)
+    rubbing = limit > 0
+    for _ in range(STICTION_ROUNDS):
+        _sweeps(inverse, start, torque, limit, h, STICTION_SWEEPS)
+        if _optimal(torque, start, inverse, limit, h, rubbing):
+            break  # one joint, or joints that do not push each other
+        exact = _stuck_solve(inverse, start, torque, limit, h, rubbing)
+        if _optimal(exact, start, inverse, limit, h, rubbing):
+            torque = exact
+            break
+        torque = np.clip(exact, -limit, limit)
     return a + np.matmul(inverse, torque[..., None])[..., 0], torque
+
+
+#: Projected Gauss-Seidel sweeps before each exact solve of the stiction (:func:`coulomb`).
+STICTION_SWEEPS = 1
+#: Rounds of sweeps and exact solve at most; the last sweeps' torques if none is optimal.
+STICTION_ROUNDS = 20
+
+
+def _sweeps(inverse: np.ndarray, start: np.ndarray, torque: np.ndarray, limit: np.ndarray,
+            h: float, count: int) -> None:
+    """``count`` projected Gauss-Seidel sweeps over the joints with friction, in place."""
+    diagonal = np.diagonal(inverse, axis1=1, axis2=2)
+    after = start + h * np.matmul(inverse, torque[..., None])[..., 0]
+    for _ in range(count):
+        for j in np.flatnonzero(limit.any(axis=0)):
+            new = np.clip(torque[:, j] - after[:, j] / (h * diagonal[:, j]),
+                          -limit[:, j], limit[:, j])
+            after += h * inverse[:, :, j] * (new - torque[:, j])[:, None]
+            torque[:, j] = new
+
+
+def _stuck_solve(inverse: np.ndarray, start: np.ndarray, torque: np.ndarray,
+                 limit: np.ndarray, h: float, rubbing: np.ndarray) -> np.ndarray:
+    """The torques that stop the joints inside their limits exactly, the rest as given."""
+    stuck = rubbing & (np.abs(torque) < limit)
+    exact = torque.copy()
+    patterns, which = np.unique(stuck, axis=0, return_inverse=True)
+    for k, pattern in enumerate(patterns):
+        arms = np.flatnonzero(which.ravel() == k)
+        if not pattern.any():
+            continue
+        rest = np.where(pattern, 0.0, torque[arms])
+        free = start[arms] + h * np.matmul(inverse[arms], rest[..., None])[..., 0]
+        block = inverse[arms][:, pattern][:, :, pattern]
+        exact[np.ix_(arms, np.flatnonzero(pattern))] = -np.linalg.solve(
+            block, free[:, pattern][..., None])[..., 0] / h
+    return exact
+
+
+def _optimal(torque: np.ndarray, start: np.ndarray, inverse: np.ndarray, limit: np.ndarray,
+             h: float, rubbing: np.ndarray) -> bool:
+    """Whether the torques are Coulomb's: stopping the joint within F_c, or against its slide."""
+    after = start + h * np.matmul(inverse, torque[..., None])[..., 0]
+    tolerance = _STILL * (np.abs(start).max() + 1e-300)
+    at_limit = np.abs(torque) >= limit * (1.0 - 1e-12)
+    fits = np.where(at_limit, (np.abs(torque) <= limit * (1.0 + 1e-12))
+                    & (torque * after <= tolerance * limit), np.abs(after) <= tolerance)
+    return bool(np.all(~rubbing | fits))
+
+
+#: A stuck joint's velocity after the step may be this share of the step's largest
+#: velocity without friction (round-off of the exact solve).
+_STILL = 1e-9
 
 
 class _Payloads:
