@@ -7,6 +7,7 @@ difference exact on a ramp, noise seeded and independent per source, and a batch
 the same run alone with every condition on.
 """
 
+import itertools
 from dataclasses import replace
 
 import numpy as np
@@ -14,7 +15,7 @@ import pytest
 
 from rnc.exceptions import ConfigError
 from rnc.sim.conditions import Conditions
-from rnc.sim.world import World
+from rnc.sim.world import World, coulomb
 from rnc.studies.runs import execute, execute_batch
 from rnc.studies.scenarios import SCENARIOS
 from rnc.urdf.catalog import load_robot
@@ -84,6 +85,53 @@ def test_stiction_holds_against_a_torque_below_it_and_slides_above(wheel):
     slides = coast(wheel, Conditions(viscous=0.0, coulomb=0.2), v0=0.0, torque=0.25,
                    steps=100)
     np.testing.assert_allclose(np.diff(slides) / 1e-3, (0.25 - 0.2) / INERTIA, rtol=1e-9)
+
+
+def _coulomb_by_enumeration(inverse, start, h, limit):
+    """The Coulomb torques found by trying every stuck/sliding pattern (the reference)."""
+    d = len(start)
+    for pattern in itertools.product((0, 1, -1), repeat=d):  # 0 stuck, +-1 against F_c
+        slide = np.array(pattern, dtype=float)
+        stuck = slide == 0
+        torque = slide * limit
+        if stuck.any():
+            rest = start + h * inverse @ np.where(stuck, 0.0, torque)
+            torque[stuck] = -np.linalg.solve(inverse[np.ix_(stuck, stuck)], rest[stuck]) / h
+        after = start + h * inverse @ torque
+        if (np.all(np.abs(torque[stuck]) <= limit[stuck])
+                and np.all(torque[~stuck] * after[~stuck] <= 1e-12)):
+            return torque
+    raise AssertionError("no pattern fits")
+
+
+def test_coupled_stiction_is_coulombs_law_for_every_joint_at_once():
+    # The reference tries all 27 patterns of three joints; the solver must find the same
+    # torques (the optimum of a strictly convex problem is unique).
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        root = rng.normal(size=(3, 3))
+        inverse = root @ root.T + 0.3 * np.eye(3)
+        start, limit = rng.normal(scale=0.02, size=3), rng.uniform(0.5, 3.0, size=3)
+        a, torque = coulomb(inverse[None], np.zeros((1, 3)), start[None] / 1e-3, 1e-3,
+                            limit[None])
+        assert np.allclose(torque[0], _coulomb_by_enumeration(inverse, start, 1e-3, limit),
+                           rtol=1e-7, atol=1e-9)
+        stuck = np.abs(torque[0]) < limit * (1 - 1e-9)
+        assert np.all(np.abs(1e-3 * a[0])[stuck] <= 1e-12)  # v_(k+1) of the stuck joints
+
+
+def test_a_joint_its_friction_holds_does_not_creep_through_the_others():
+    # Table 1 from rest under 1.29 N m of Coulomb friction on every joint: the elbow
+    # slides, the wrist holds. Each joint's stopping torque taken alone (one sweep) let the
+    # wrist creep 1.4 mrad in 0.2 s through the elbow's friction torque.
+    robot = load_robot("table1")
+    q0 = np.array([1.072, -1.399, 0.689])
+    world = World(robot, 1e-3, conditions=[Conditions(viscous=0.0, coulomb=1.29)],
+                  q0=q0[None])
+    for _ in range(200):
+        world.step(np.zeros((1, 3)))
+    assert abs(world.q[0, 1] - q0[1]) > 0.05  # the elbow fell
+    assert abs(world.q[0, 2] - q0[2]) < 1e-12 and abs(world.v[0, 2]) < 1e-12
 
 
 def test_armature_adds_to_the_joint_inertia(wheel):
