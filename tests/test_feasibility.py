@@ -11,8 +11,10 @@ from rnc.design.feasibility import (
     InfeasibleTargetError,
     check_target,
     furthest_feasible,
+    holdable_start,
 )
 from rnc.urdf.catalog import TABLE1_URDF
+from rnc.urdf.robot import Robot
 
 
 def test_hold_check_at_its_boundary():
@@ -57,6 +59,26 @@ def test_check_target_refuses_a_given_target_and_shortens_a_default_one():
         check_target(names, np.array([1.0, 0.0]), q_ref, effort, _line, "model", given=True)
 
 
+def _hanging(q):
+    """A pendulum hanging at q_0 = 0 and a torso balanced upright at q_1 = 0 [N m]."""
+    return np.array([10.0 * np.sin(q[0]), -10.0 * np.sin(q[1])])
+
+
+def test_a_holdable_start_is_found_on_either_side_of_the_balance():
+    effort, low, high = np.array([6.0, 6.0]), np.full(2, -3.0), np.full(2, 3.0)
+    found = holdable_start(np.array([1.2, -1.0]), _hanging, effort, low, high)
+    assert HoldCheck(_hanging(found), effort).fits
+    # Each joint went towards its balance, the pendulum down and the torso up.
+    assert 0.0 < found[0] < 1.2 and -1.0 < found[1] < 0.0
+    start = np.array([0.1, 0.2])
+    assert holdable_start(start, _hanging, effort, low, high) is not None
+    np.testing.assert_array_equal(holdable_start(start, _hanging, effort, low, high), start)
+    # A load no pose takes off, and one only a pose outside the range would.
+    assert holdable_start(start, lambda q: np.array([20.0, 0.0]), effort, low, high) is None
+    assert holdable_start(np.array([1.2, 0.0]), _hanging, effort, np.array([1.1, -3.0]),
+                          high) is None
+
+
 @pytest.fixture(scope="module")
 def weak_arm(tmp_path_factory):
     """Table 1 with a 10 N m shoulder: it holds the arm raised, not stretched out."""
@@ -82,3 +104,19 @@ def test_an_infeasible_target_exits_2_and_the_one_it_names_runs(weak_arm, tmp_pa
     assert not (tmp_path / "no").exists()
     alternative = err.split("--qref=")[1].split()[0]
     assert main([*argv, f"--qref={alternative}", "--out", str(tmp_path / "yes")]) in (0, 3)
+
+
+@pytest.mark.parametrize("gains", ["model", "auto"])
+def test_a_default_start_the_arm_cannot_hold_is_moved_to_one_it_can(weak_arm, tmp_path,
+                                                                     capsys, gains):
+    # Neutral stretches the arm out: 10.9 N m on joint2 of its 10 N m.
+    code = main(["run", "--urdf", str(weak_arm), "--quiet", "--no-figures", "--gains", gains,
+                 "--duration", "3", "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert code in (0, 3)
+    (line,) = [x for x in err.splitlines() if x.startswith("rnc: the default start")]
+    assert "needs 10.9 N m on joint2" in line and "holds (10 N m)" in line
+    start = np.array([float(x) for x in line.split("--q0=")[1].split(",")])
+    robot = Robot.from_urdf(weak_arm)
+    assert abs(robot.gravity_torque(start)[1]) <= HOLD_SHARE * 10.0
+    assert abs(robot.gravity_torque(np.zeros(3))[1]) > HOLD_SHARE * 10.0

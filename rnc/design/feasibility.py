@@ -4,9 +4,10 @@ A target whose gravity torque G(q_ref) needs more than an actuator delivers cann
 reached, whatever the controller: the arm sags away and the actuator saturates for the
 rest of the run. The check compares G(q_ref) with :data:`HOLD_SHARE` of each effort
 limit, the rest left for the feedback that keeps the arm there (and for the estimate's
-error). Where G comes from is the gain design's business: identified model-free at the
-pose for ``auto`` (:func:`rnc.design.identification.identify_inertia`), from the model
-for the model-based designs.
+error); :func:`holdable_start` finds a start near a pose that fails it. Where G comes
+from is the gain design's business: identified model-free at the pose for ``auto``
+(:func:`rnc.design.identification.identify_inertia`), from the model for the model-based
+designs.
 """
 
 from __future__ import annotations
@@ -23,6 +24,12 @@ from ..exceptions import ConfigError
 HOLD_SHARE = 0.9
 #: Halvings of the move when searching the furthest feasible target on the way.
 SEARCH_STEPS = 12
+#: Newton steps at most when searching a holdable start (two G readings each).
+START_TRIES = 12
+#: How far the searched joint is moved to read its gravity torque's slope [rad].
+START_PROBE = 0.1
+#: The largest move of the searched joint in one Newton step [rad].
+START_STEP = 0.5
 
 #: G(q) at a pose [N m].
 GravityAt = Callable[[np.ndarray], np.ndarray]
@@ -132,3 +139,52 @@ def check_target(names: Sequence[str], q0: np.ndarray, q_ref: np.ndarray, effort
         notice(f"rnc: the default target is shortened to {share:.0%} of its move: {need}; "
                f"running to --qref={text}")
     return target
+
+
+def holdable_start(q0: np.ndarray, gravity_at: GravityAt, effort: np.ndarray,
+                   low: np.ndarray, high: np.ndarray, share: float = HOLD_SHARE,
+                   tries: int = START_TRIES) -> np.ndarray | None:
+    """A start the actuators can hold, found from q0 by moving the worst joint; None if not.
+
+    Each try moves the joint whose |G| takes the largest share of its limit by one secant
+    (Newton) step on its own gravity torque: the slope from G at the pose and at the
+    joint moved by :data:`START_PROBE`, and the step that brings its torque to half of
+    ``share`` of its limit, at most :data:`START_STEP` and inside [low, high]. Balanced
+    poses (a hanging arm, an upright torso) are where G is small, on either side of the
+    joint: following the sag (the acceleration at rest) finds the hanging arm, but tips a
+    torso over. Model-free with an identified ``gravity_at``; it reads G at up to
+    2 ``tries`` poses.
+
+    Args:
+        q0: the pose to start the search from [rad].
+        gravity_at: G(q) [N m], identified or from the model.
+        effort: effort limits [N m] (inf: none).
+        low: the lowest pose the search may reach [rad].
+        high: the highest [rad].
+        share: the share of each limit G may take (:class:`HoldCheck`).
+        tries: Newton steps at most.
+
+    Returns:
+        q0 if it is holdable, a holdable pose near it, or None if the search found none.
+    """
+    pose = np.array(q0, dtype=float)
+    for attempt in range(tries + 1):
+        gravity = gravity_at(pose)
+        check = HoldCheck(gravity, effort, share)
+        if check.fits:
+            return pose
+        if attempt == tries:
+            break
+        j = check.worst
+        probe = pose.copy()
+        probe[j] += START_PROBE if pose[j] + START_PROBE <= high[j] else -START_PROBE
+        slope = (gravity_at(probe)[j] - gravity[j]) / (probe[j] - pose[j])
+        aim = np.sign(gravity[j]) * 0.5 * share * effort[j]
+        if not np.isfinite(slope) or slope == 0.0:
+            return None
+        step = float(np.clip((aim - gravity[j]) / slope, -START_STEP, START_STEP))
+        moved = float(np.clip(pose[j] + step, low[j], high[j]))
+        if moved == pose[j]:
+            return None  # at its range's end: this joint cannot take the load off
+        pose[j] = moved
+    return None

@@ -138,20 +138,25 @@ def _search(probe: _Probe, j: int, pulse: float, strongest: float, size: int,
     one would move it more than ``largest``, and grows where friction held it.
     """
     stuck = 0.0  # the largest pulse found not to move the joint (stiction)
+    first = size
     for _ in range(_MAX_TRIES):
-        column, rest = probe.column(j, pulse, size)
+        column, rest, share = probe.column(j, pulse, size)
         moved = abs(column[j]) * pulse * dt * dt * size * size / 8
         # A joint that did not slide in both pulses reads a column of any sign (M^-1's
-        # own diagonal is positive), or none at the longest window: friction held it.
-        held = column[j] <= 0.0 or (moved < aim and size >= max_window)
+        # own diagonal is positive), or none at the longest window, or a first pulse that
+        # moved it less than the linear half of the second's move (it slid part of the
+        # window, or not at all, and the column reads friction): friction held it.
+        held = (column[j] <= 0.0 or (moved < aim and size >= max_window)
+                or (moved >= aim and share < _SLIDING_SHARE))
         if 2.0 * moved > largest and pulse > 2.0 * stuck:
             # Too far (linear in the pulse once it slides): aim at half the largest move,
             # staying above the pulse stiction held.
             pulse = max(pulse * 0.25 * largest / moved, 2.0 * stuck)
         elif held and pulse < strongest:
             # Coulomb friction above the pulse: both pulses must slide for it to cancel,
-            # so the pulse grows.
-            stuck, pulse = pulse, min(4.0 * pulse, strongest)
+            # so the pulse grows, and the window starts again from the first (the long
+            # one that looked for a move stiction withheld would carry it too far).
+            stuck, pulse, size = pulse, min(4.0 * pulse, strongest), first
         elif moved < aim and size < max_window:
             size *= 2
         else:
@@ -163,6 +168,11 @@ def _search(probe: _Probe, j: int, pulse: float, strongest: float, size: int,
 _MAX_TRIES = 12
 #: The smallest displacement a window aims at, as a share of ``max_move``.
 _MIN_MOVE_SHARE = 1e-3
+#: The least share of the second pulse's move the first must make, both from the window
+#: at rest: 1/2 for a linear response; (p - F) / (2 p - F) for a joint sliding from rest
+#: against a Coulomb friction F, so this share wants the pulse p >= 3 F, above the 2 F
+#: that keeps the joint sliding after the pulse ends.
+_SLIDING_SHARE = 0.4
 
 
 class _Probe:
@@ -173,8 +183,13 @@ class _Probe:
         self.plant, self.start, self.repeats = plant, start, repeats
         self.steps, self.drift = 0, 0.0
 
-    def column(self, joint: int, pulse: float, size: int) -> tuple[np.ndarray, np.ndarray]:
-        """Column ``joint`` of M^-1 and the acceleration at rest, from windows of ``size``."""
+    def column(self, joint: int, pulse: float, size: int
+               ) -> tuple[np.ndarray, np.ndarray, float]:
+        """Column ``joint`` of M^-1, the acceleration at rest, and the first pulse's share.
+
+        The share: the first pulse's move of the joint over the second's, both from the
+        window at rest (1/2 where the response is linear in the pulse).
+        """
         dt = self.plant.config.dt
         profile = np.zeros(size)
         profile[: max(1, size // 2)] = 1.0
@@ -190,7 +205,9 @@ class _Probe:
                 break
         moves = np.mean(readings, axis=0)
         rest = moves[0] / (dt * dt * size * (size + 1) / 2)
-        return (moves[2] - moves[1]) / (pulse * weight), rest
+        second = moves[2][joint] - moves[0][joint]
+        share = (moves[1][joint] - moves[0][joint]) / second if second > 0 else 0.0
+        return (moves[2] - moves[1]) / (pulse * weight), rest, float(share)
 
     def _window(self, joint: int, torques: np.ndarray) -> np.ndarray:
         """From the pose at rest, the positions read after ``torques`` on ``joint`` [rad]."""

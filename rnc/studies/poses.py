@@ -31,7 +31,7 @@ def default_q0(robot: Robot) -> np.ndarray:
     """
     if robot.default_poses is not None:
         return np.array(robot.default_poses[0], dtype=float)
-    low, high = _safe_limits(robot)
+    low, high = safe_limits(robot)
     return np.clip(robot.neutral(), low, high)
 
 
@@ -43,7 +43,7 @@ def default_qref(robot: Robot, q0: np.ndarray) -> np.ndarray:
     """
     if robot.default_poses is not None:
         return np.array(robot.default_poses[1], dtype=float)
-    low, high = _safe_limits(robot)
+    low, high = safe_limits(robot)
     sign = np.where(np.arange(robot.nv) % 2 == 0, 1.0, -1.0)
     target = q0 + DEFAULT_STEP * sign
     outside = (target > high) | (target < low)
@@ -100,7 +100,8 @@ def _check_ranges(robot: Robot, poses: dict[str, np.ndarray]) -> None:
                 "insist)")
 
 
-def _safe_limits(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+def safe_limits(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """The joint ranges less :data:`LIMIT_MARGIN` at each end (unbounded: as they are) [rad]."""
     limits = robot.joint_limits
     low, high = limits.lower, limits.upper
     finite = np.isfinite(low) & np.isfinite(high)

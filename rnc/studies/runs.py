@@ -10,7 +10,6 @@ design (registered by name in :mod:`rnc.design.tuning`), controller (registered 
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
@@ -28,8 +27,7 @@ from ..budgets import (
     step_seconds,
 )
 from ..control import ControllerSetup, get_controller
-from ..design.feasibility import check_target
-from ..design.identification import InertiaEstimate, identify_inertia
+from ..design.identification import identify_inertia
 from ..design.tuning import DesignTask, GainDesign, get_design
 from ..exceptions import ConfigError, UnknownNameError
 from ..sim.batch import BatchMember, BatchResult, run_batch
@@ -58,6 +56,7 @@ from ..sim.trajectory import (
 )
 from ..urdf.robot import Robot
 from ..urdf.scaling import scaled_robot
+from .holding import Holding
 
 # default_q0 and default_qref are the pipeline's names too: callers import them from here.
 from .poses import default_q0 as default_q0
@@ -308,6 +307,7 @@ class _Plan:
     move_time: float | None
     duration: float
     design: GainDesign
+    start: np.ndarray
     target: np.ndarray
 
 
@@ -369,8 +369,8 @@ def prepare(robot: Robot, spec: RunSpec, plans: dict[RunSpec, Any] | None = None
     design = plan.design
     if spec.neural_overrides:
         design = replace(design, neural=replace(design.neural, **dict(spec.neural_overrides)))
-    return Prepared(spec, q0, plan.target, plan.reference, plant_config, design, weight_seed,
-                    plan.duration, plan.move_time, effort)
+    return Prepared(spec, plan.start, plan.target, plan.reference, plant_config, design,
+                    weight_seed, plan.duration, plan.move_time, effort)
 
 
 def _plan(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
@@ -396,7 +396,12 @@ def _plan(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
         # Model-free: the identification that `auto` designs from, and its G(q0).
         estimate = identify_inertia(Plant(robot, probe, q0=q0), progress=progress)
     if effort is not None and spec.reference in ("quintic", "step", TRAJECTORY):
-        q_ref = _holdable_target(robot, spec, q0, q_ref, effort, probe, estimate)
+        holding = Holding(robot, probe, q0, estimate, progress)
+        if spec.q0 is None and trajectory is None:
+            q0, q_ref = holding.start(q0, q_ref, effort, default_target=spec.q_ref is None)
+            estimate = holding.estimate
+        q_ref = holding.target(q0, q_ref, effort,
+                               given=spec.q_ref is not None or trajectory is not None)
     if spec.reference == "quintic" and move_time is None:
         inertia = robot.mass_matrix(q0) if estimate is None else estimate.inertia
         move_time = quintic_move_time(q_ref - q0, inertia,
@@ -412,32 +417,7 @@ def _plan(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
                                                progress=progress))
     duration = spec.duration or (DEFAULT_DURATION if move_time is None
                                  else move_time + settling_time_after(design))
-    return _Plan(reference, move_time, duration, design, q_ref)
-
-
-def _holdable_target(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
-                     effort: np.ndarray, probe: PlantConfig,
-                     estimate: InertiaEstimate | None) -> np.ndarray:
-    """The target if the actuators can hold it against gravity (:func:`check_target`).
-
-    G identified model-free at each pose for ``auto`` (the run's identification at q0),
-    from the model for the designs that read it.
-    """
-    def gravity_at(pose: np.ndarray) -> np.ndarray:
-        if estimate is None:
-            return robot.gravity_torque(pose)
-        if np.array_equal(pose, q0):
-            return estimate.gravity
-        return identify_inertia(Plant(robot, probe, q0=pose)).gravity
-
-    source = ("model" if estimate is None else "identified at the target")
-    return check_target(robot.joint_names, q0, q_ref, effort, gravity_at, source,
-                        given=spec.q_ref is not None or spec.trajectory is not None,
-                        notice=_notice)
-
-
-def _notice(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
+    return _Plan(reference, move_time, duration, design, q0, q_ref)
 
 
 def settling_time_after(design: GainDesign) -> float:
