@@ -50,6 +50,11 @@ def test_without_a_header_of_joint_names_the_columns_are_in_model_order(tmp_path
         assert trajectory.positions.shape[1] == 3
     with pytest.raises(ConfigError, match=r"plain.csv has 3 joint columns; the arm drives 2"):
         Trajectory.read(plain).for_joints(("a", "b"))
+    # Another arm's joint names: the error shows them beside the arm's.
+    with pytest.raises(ConfigError, match=r"units.csv has 3 joint columns \(q1 \[rad\], "
+                                          r"q2 \[rad\], q3 \[rad\]: none of them a joint of "
+                                          r"the arm\); the arm drives 2 \(a, b\)"):
+        Trajectory.read(units).for_joints(("a", "b"))
 
 
 def test_a_header_naming_other_joints_is_refused(tmp_path):

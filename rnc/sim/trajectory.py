@@ -167,8 +167,11 @@ class Trajectory:
             return Trajectory(self.times, self.positions[:, order], joints, self.source,
                               self.lines)
         if self.positions.shape[1] != len(joints):
-            raise ConfigError(f"{self.source} has {self.positions.shape[1]} joint columns; the "
-                              f"arm drives {len(joints)} ({', '.join(joints)})")
+            # A header that names none of the arm's joints may name another arm's.
+            labels = "" if names is None else (f" ({', '.join(names)}: none of them a "
+                                                "joint of the arm)")
+            raise ConfigError(f"{self.source} has {self.positions.shape[1]} joint columns"
+                              f"{labels}; the arm drives {len(joints)} ({', '.join(joints)})")
         return self
 
 
