@@ -105,12 +105,14 @@ class UrdfValidationError(InvalidUrdfError):
                  ) -> None:
         self.path = path
         self.problems = list(problems)
-        self.details = list(details)
-        if len(self.problems) == 1:  # one line
+        # One line; the rest where --debug (and the API) looks.
+        self.details = [f"- {p}" for p in self.problems[1:]] + list(details)
+        if len(self.problems) == 1:
             super().__init__(f"{path}: {self.problems[0]}")
             return
-        lines = "\n".join(f"  - {p}" for p in self.problems)
-        super().__init__(f"{path}: {len(self.problems)} problems in the URDF:\n{lines}")
+        super().__init__(f"{path}: {len(self.problems)} problems in the URDF (--debug lists "
+                         f"them all, the error's .problems too), the first: "
+                         f"{self.problems[0]}")
 
 
 class UrdfTooLargeError(UrdfValidationError):

@@ -83,8 +83,8 @@ def main_script() -> int:
 def _reason(error: str) -> str:
     """The first problem of an error line, for a table: what is wrong, not the fix."""
     text = error.removeprefix("error: FILE: ")
-    if " in the URDF: " in text:
-        text = text.split(" in the URDF: ", 1)[1].lstrip(" -")
+    if " the first: " in text:
+        text = text.split(" the first: ", 1)[1]
     text = text.split("; ", 1)[0].strip()
     text = text if len(text) <= 150 else text[:149] + "..."
     return text.replace("FILE: ", "").replace("|", "\\|")

@@ -176,6 +176,25 @@ def test_all_problems_are_reported_together():
     assert any("moves no mass" in p for p in problems)
 
 
+def test_many_problems_are_one_error_line_and_debug_lists_them_all(tmp_path, capsys):
+    argv = ["run", "--urdf", str(CORPUS / "many_problems.urdf"), "--out", str(tmp_path),
+            "--quiet"]
+    assert main(argv) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    problems = check_urdf_problems(CORPUS / "many_problems.urdf")
+    assert line.startswith("error: ") and "4 problems in the URDF" in line
+    assert line.endswith(f"the first: {problems[0]}")
+    assert main(["--debug", *argv]) == 2
+    listed = [x.strip() for x in capsys.readouterr().err.splitlines()]
+    assert all(f"- {p}" in listed for p in problems[1:])
+
+
+def check_urdf_problems(path):
+    with pytest.raises(UrdfValidationError) as info:
+        check_urdf(path)
+    return info.value.problems
+
+
 def _chain(path, links, joint_type="revolute"):
     inertial = ('<inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" '
                 'iyz="0" izz="0.01"/></inertial>')
