@@ -142,7 +142,7 @@ def test_the_initial_weights_scale_with_the_stiffest_feedback():
 def test_stiction_does_not_corrupt_the_identified_gravity():
     """TALOS's left arm under its URDF's friction (1 N m Coulomb on joints of 3 to 22 N m):
     the pulses that stiction holds grow until the joints slide, and the gravity read at
-    rest stays within 1 N m of Pinocchio's (0.67 N m measured; 16.6 N m off when a held
+    rest stays within 1 N m of Pinocchio's (0.48 N m measured; 16.6 N m off when a held
     joint's column was read as an inertia)."""
     from rnc.sim.conditions import CONDITIONS
     from rnc.sim.plant import PlantConfig
@@ -153,3 +153,23 @@ def test_stiction_does_not_corrupt_the_identified_gravity():
     limits = robot.effort_limits
     assert np.any(estimate.pulses > 0.05 * limits)  # some pulse grew past the first one
     assert np.abs(estimate.gravity - robot.gravity_torque(q0)).max() < 1.0
+
+
+def test_a_light_wrist_behind_a_large_limit_is_not_read_as_held():
+    """SO-101's wrist_roll (4e-5 kg m^2 behind 10 N m) under industrial friction (0.2 N m
+    Coulomb): the first pulse both reads some friction and carries the wrist too far, and
+    that reading is kept (shrinking the pulse below the friction read it as held: 3000x
+    too heavy, gains to match, the wrist at 35x its velocity limit)."""
+    from rnc.sim.conditions import CONDITIONS
+    from rnc.sim.plant import PlantConfig
+    from rnc.urdf.catalog import example_robot_data_share
+    from rnc.urdf.robot import Robot
+
+    robot = Robot.from_urdf(example_robot_data_share() / "example-robot-data" / "robots"
+                            / "so_arm_description" / "urdf" / "so101.urdf")
+    q0 = default_q0(robot)
+    estimate = identify_inertia(Plant(robot, PlantConfig(conditions=CONDITIONS["industrial"]),
+                                      q0=q0))
+    j = robot.joint_names.index("wrist_roll")
+    true = robot.mass_matrix(q0)[j, j]
+    assert true < estimate.inertia[j, j] < 10.0 * true

@@ -146,8 +146,12 @@ def _search(probe: _Probe, j: int, pulse: float, strongest: float, size: int,
         # own diagonal is positive), or none at the longest window, or a first pulse that
         # moved it less than the linear half of the second's move (it slid part of the
         # window, or not at all, and the column reads friction): friction held it.
-        held = (column[j] <= 0.0 or (moved < aim and size >= max_window)
-                or (moved >= aim and share < _SLIDING_SHARE))
+        partial = column[j] > 0.0 and moved >= aim and share < _SLIDING_SHARE
+        held = column[j] <= 0.0 or (moved < aim and size >= max_window) or partial
+        if partial and 2.0 * moved > largest:
+            # A light joint behind a large limit: a smaller pulse would read more of the
+            # friction, a larger one carry the joint further. This reading is the best.
+            break
         if 2.0 * moved > largest and pulse > 2.0 * stuck:
             # Too far (linear in the pulse once it slides): aim at half the largest move,
             # staying above the pulse stiction held.
