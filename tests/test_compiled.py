@@ -32,6 +32,8 @@ else:
     HAVE_NUMBA = bool(numba.__version__)
 
 needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed (rnc[fast])")
+# One worker compiles the cache fixture once for the whole module.
+pytestmark = pytest.mark.xdist_group("numba_compile")
 
 STATE = ("w1", "w2", "dw1", "dw2", "u_prev", "x_prev", "u_dot", "x_dot", "u_nc")
 TOLERANCE = 1e-12
