@@ -267,12 +267,13 @@ def coulomb(inverse: np.ndarray, v: np.ndarray, a: np.ndarray, h: float,
     The friction torques f, |f_j| <= F_j, that leave each joint at rest at the step's end
     where they can (v_(k+1),j = 0 while |f_j| < F_j, else sliding against F_j): the box-
     constrained minimum of the kinetic energy at v_(k+1) = v_k + h (a + M^-1 f), the
-    maximum-dissipation friction MuJoCo and Bullet solve. A few sweeps of projected
-    Gauss-Seidel (each joint's update is the torque that stops it alone, clipped) find
+    maximum-dissipation friction MuJoCo and Bullet solve. A sweep of projected
+    Gauss-Seidel (each joint's update is the torque that stops it alone, clipped) finds
     which joints stick; the sticking joints' torques are then solved exactly given the
-    sliding ones, and the optimality conditions checked, more sweeps where they fail. One
-    sweep alone is exact for one joint, but lets a joint its own friction holds creep
-    through the others' torques.
+    sliding ones and Coulomb's conditions checked; where they fail, the next round sweeps
+    from those torques clipped, for at most :data:`STICTION_ROUNDS` rounds, the last
+    ending on a sweep. One sweep alone is exact for one joint, but lets a joint its own
+    friction holds creep through the others' torques.
 
     Args:
         inverse: M^-1 of each arm, (N, d, d) [1/(kg m^2)].
@@ -294,12 +295,14 @@ def coulomb(inverse: np.ndarray, v: np.ndarray, a: np.ndarray, h: float,
             torque = exact
             break
         torque = np.clip(exact, -limit, limit)
+    else:
+        _sweeps(inverse, start, torque, limit, h, STICTION_SWEEPS)
     return a + np.matmul(inverse, torque[..., None])[..., 0], torque
 
 
 #: Projected Gauss-Seidel sweeps before each exact solve of the stiction (:func:`coulomb`).
 STICTION_SWEEPS = 1
-#: Rounds of sweeps and exact solve at most; the last sweeps' torques if none is optimal.
+#: Rounds of sweeps and exact solve at most (at most 4 were needed on TALOS's 32 joints).
 STICTION_ROUNDS = 20
 
 
