@@ -50,27 +50,32 @@ def identify_inertia(
     """Estimate M at the plant's current pose from measured positions alone.
 
     From rest at the pose, three windows of W periods each: no torque, a pulse tau_j e_j
-    held for W / 2 periods then none, and the same with 2 tau_j. Semi-implicit Euler gives
-    q_W - q_0 = dt^2 sum_k (W - k) a_k from rest, so the pulse's column of M^-1 is the
-    difference of the two pulses' displacements over dt^2 sum_k (W - k) (tau_2k - tau_1k):
-    gravity, Coriolis and the slow sag cancel in each pulse's window against the same
-    window at rest, and a Coulomb friction that the joint slides against in both pulses
-    cancels between them. The windows read the sensors' positions, so that encoders and
-    noise are in the estimate as on a robot; each joint's W doubles (up to ``max_window``)
-    until its own displacement is ``counts`` encoder steps (quantised sensors), its pulse
-    shrinks while the larger pulse would move it more than ``max_move`` (a light joint
-    behind a large effort limit: the estimate is a linearisation at the pose), and a
-    delay or a torque lag of a few periods shifts the pulse by a fraction of W; a joint
-    that reads a non-positive column or does not move at the longest window (stiction
-    above the pulse) has its pulse raised fourfold, up to half its effort limit, and never
-    shrunk back to the pulse stiction held; one still held at that pulse gets no gravity
-    (stiction holds it). Each repeat starts again from the pose at rest (in simulation,
-    :meth:`Plant.reset_state`; on a robot, after bringing it back), and repeats average
-    out the noise (two repeats that read the same positions, as in a noiseless
-    simulation, end them). The window at rest measures a_0 = -M^-1 G(q): the gravity
-    estimate (zero where stiction holds the arm). The measured M^-1 is symmetrised and
-    its eigenvalues floored at ``floor`` times the largest, so that noise cannot make the
-    estimate indefinite. Uses only ``plant.step`` and ``plant.measure``: no model.
+    held for W / 2 periods then none, and the same with 2 tau_j. Semi-implicit Euler
+    gives q_W - q_0 = dt^2 sum_k (W - k) a_k from rest, so the pulse's column of M^-1 is
+    the difference of the two pulses' displacements over dt^2 sum_k (W - k) (tau_2k -
+    tau_1k): gravity, Coriolis and the slow sag cancel in each pulse's window against the
+    same window at rest, and a Coulomb friction that the joint slides against in both
+    pulses cancels between them. The windows read the sensors' positions, so that
+    encoders and noise are in the estimate as on a robot; each joint's W doubles (up to
+    ``max_window``) until its own displacement is ``counts`` encoder steps (quantised
+    sensors), its pulse shrinks while the larger pulse would move it more than
+    ``max_move`` (a light joint behind a large effort limit: the estimate is a
+    linearisation at the pose), and a delay or a torque lag of a few periods shifts the
+    pulse by a fraction of W; a joint that reads a non-positive column, does not move at
+    the longest window, or moves under the first pulse less than :data:`_SLIDING_SHARE`
+    of its move under the second (stiction above the pulse, or friction read as inertia)
+    has its pulse raised fourfold, up to half its effort limit, its window back to the
+    first, and is never shrunk back to the pulse stiction held; one still held at that
+    pulse gets no gravity (stiction holds it). A light joint behind a large limit whose
+    first pulse both reads friction and carries it too far keeps that reading: neither a
+    smaller nor a larger pulse reads it better. Each repeat starts again from the pose at
+    rest (in simulation, :meth:`Plant.reset_state`; on a robot, after bringing it back),
+    and repeats average out the noise (two repeats that read the same positions, as in a
+    noiseless simulation, end them). The window at rest measures a_0 = -M^-1 G(q): the
+    gravity estimate (zero where stiction holds the arm). The measured M^-1 is
+    symmetrised and its eigenvalues floored at ``floor`` times the largest, so that noise
+    cannot make the estimate indefinite. Uses only ``plant.step`` and ``plant.measure``:
+    no model.
 
     Args:
         plant: the arm, at the pose of interest and at rest.
