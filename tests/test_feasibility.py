@@ -115,7 +115,7 @@ def test_a_default_start_the_arm_cannot_hold_is_moved_to_one_it_can(weak_arm, tm
     err = capsys.readouterr().err
     assert code in (0, 3)
     (line,) = [x for x in err.splitlines() if x.startswith("rnc: the default start")]
-    assert "needs 10.9 N m on joint2" in line and "holds (10 N m)" in line
+    assert "needs 10.9 N m on joint2" in line and "90% of its effort limit 10 N m" in line
     start = np.array([float(x) for x in line.split("--q0=")[1].split(",")])
     robot = Robot.from_urdf(weak_arm)
     assert abs(robot.gravity_torque(start)[1]) <= HOLD_SHARE * 10.0

@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-from ..design.feasibility import HoldCheck, check_target, holdable_start
+from ..design.feasibility import HOLD_SHARE, HoldCheck, check_target, holdable_start
 from ..design.identification import InertiaEstimate, identify_inertia
 from ..sim.plant import Plant, PlantConfig
 from ..urdf.robot import Robot
@@ -66,8 +66,8 @@ class Holding:
         worst = HoldCheck(gravity, effort).worst
         moved = np.flatnonzero(found != q0)
         print(f"rnc: the default start needs {abs(gravity[worst]):.3g} N m on "
-              f"{self.robot.joint_names[worst]} ({self.kind}), more "
-              f"than its drive holds ({effort[worst]:.3g} N m); starting where "
+              f"{self.robot.joint_names[worst]} ({self.kind}), more than "
+              f"{HOLD_SHARE:.0%} of its effort limit {effort[worst]:.3g} N m; starting where "
               + ", ".join(self.robot.joint_names[j] for j in moved)
               + " takes the load off instead: --q0=" + ",".join(f"{x:.6g}" for x in found),
               file=sys.stderr, flush=True)
