@@ -77,8 +77,6 @@ def check_out_dir(path: Path) -> Path:
     Raises:
         ConfigError: it is a file, a dangling link, too long, or not writable.
     """
-    from ..exceptions import ConfigError
-
     if path.is_symlink() and not path.exists():
         raise ConfigError(f"--out {path} is a dangling symbolic link")
     if path.exists() and not path.is_dir():
@@ -105,8 +103,6 @@ def check_html(path: Path | None) -> None:
     Raises:
         ConfigError: naming it.
     """
-    from ..exceptions import ConfigError
-
     if path is not None and path.is_dir():
         raise ConfigError(f"{path} is a folder; the HTML replay is written there: remove or "
                           "rename it, or choose another --out")
@@ -118,8 +114,6 @@ def check_outputs(outputs: Sequence[Path], inputs: Sequence[Path] = ()) -> None:
     Raises:
         ConfigError: naming the path.
     """
-    from ..exceptions import ConfigError
-
     seen: dict[str, Path] = {os.path.realpath(p): p for p in inputs}
     for path in outputs:
         real = os.path.realpath(path)
