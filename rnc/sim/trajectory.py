@@ -68,14 +68,10 @@ class Trajectory:
             raise ConfigError(f"{where}: {len(self.lines)} line numbers for {len(times)} "
                               "waypoints")
 
-        def row(k: int) -> str:
-            return f"waypoint {k + 1}" + ("" if self.lines is None else
-                                          f" (line {self.lines[k]})")
-
         for name, values in (("time", times), ("position", positions)):
             bad = np.argwhere(~np.isfinite(values))
             if len(bad):
-                raise ConfigError(f"{where}: {row(int(bad[0][0]))} has a {name} that "
+                raise ConfigError(f"{where}: {self.row(int(bad[0][0]))} has a {name} that "
                                   "is not a finite number")
         if times[0] < 0.0:
             raise ConfigError(f"{where}: the first time is {times[0]:g} s; times start at "
@@ -83,8 +79,8 @@ class Trajectory:
         steps = np.diff(times)
         if np.any(steps <= 0.0):
             k = int(np.argmax(steps <= 0.0))
-            raise ConfigError(f"{where}: times must increase: {row(k + 1)} is at "
-                              f"{times[k + 1]:g} s, {row(k)} at {times[k]:g} s")
+            raise ConfigError(f"{where}: times must increase: {self.row(k + 1)} is at "
+                              f"{times[k + 1]:g} s, {self.row(k)} at {times[k]:g} s")
         if self.joint_names is not None and len(self.joint_names) != positions.shape[1]:
             raise ConfigError(f"{where}: {len(self.joint_names)} joint names for "
                               f"{positions.shape[1]} columns")
