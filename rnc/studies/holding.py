@@ -57,20 +57,17 @@ class Holding:
         target taken from it when ``default_target``. :attr:`estimate` is then the
         identification at the new start.
         """
-        gravity = self.gravity_at(q0)
-        if HoldCheck(gravity, effort).fits:
-            return q0, q_ref
         found = holdable_start(q0, self.gravity_at, effort, *safe_limits(self.robot))
-        if found is None:
+        if found is None or np.array_equal(found, q0):  # none found, or q0 holds
             return q0, q_ref
+        gravity = self.gravity_at(q0)  # identified once per pose: read again, not redone
         worst = HoldCheck(gravity, effort).worst
         moved = np.flatnonzero(found != q0)
-        print(f"rnc: the default start needs {abs(gravity[worst]):.3g} N m on "
-              f"{self.robot.joint_names[worst]} ({self.kind}), more than "
-              f"{HOLD_SHARE:.0%} of its effort limit {effort[worst]:.3g} N m; starting where "
-              + ", ".join(self.robot.joint_names[j] for j in moved)
-              + " takes the load off instead: --q0=" + ",".join(f"{x:.6g}" for x in found),
-              file=sys.stderr, flush=True)
+        _notice(f"rnc: the default start needs {abs(gravity[worst]):.3g} N m on "
+                f"{self.robot.joint_names[worst]} ({self.kind}), more than "
+                f"{HOLD_SHARE:.0%} of its effort limit {effort[worst]:.3g} N m; starting "
+                "where " + ", ".join(self.robot.joint_names[j] for j in moved)
+                + " takes the load off instead: --q0=" + ",".join(f"{x:.6g}" for x in found))
         if self.estimate is not None:
             self.estimate = self._identified(found)
         return found, (default_qref(self.robot, found) if default_target else q_ref)
