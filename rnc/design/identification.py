@@ -143,7 +143,7 @@ def _search(probe: _Probe, j: int, pulse: float, strongest: float, size: int,
     one would move it more than ``largest``, and grows where friction held it.
     """
     stuck = 0.0  # the largest pulse found not to move the joint (stiction)
-    first = size
+    initial = size  # the window a grown pulse starts again from
     for _ in range(_MAX_TRIES):
         column, rest, share = probe.column(j, pulse, size)
         moved = abs(column[j]) * pulse * dt * dt * size * size / 8
@@ -165,7 +165,7 @@ def _search(probe: _Probe, j: int, pulse: float, strongest: float, size: int,
             # Coulomb friction above the pulse: both pulses must slide for it to cancel,
             # so the pulse grows, and the window starts again from the first (the long
             # one that looked for a move stiction withheld would carry it too far).
-            stuck, pulse, size = pulse, min(4.0 * pulse, strongest), first
+            stuck, pulse, size = pulse, min(4.0 * pulse, strongest), initial
         elif moved < aim and size < max_window:
             size *= 2
         else:
