@@ -1,0 +1,159 @@
+#!/usr/bin/env python3
+"""How well the model-free identification behind ``--gains auto`` reads an arm.
+
+``python scripts/identification_study.py [--seeds 8] [--repeats 8,16,32] [--json out.json]``
+
+Three measurements, each through the public API (``rnc.design.identification``), each
+compared with Pinocchio's model of the same arm (which the identification never reads):
+
+1. **Ideal world** (table1, UR5, Panda at their default start): M's relative error
+   (Frobenius norm; the largest diagonal error), G's largest error [N m], the control
+   periods the identification took.
+2. **Under torque noise** of the arm survey (5 rad/s^2 times each joint's M_jj, as
+   ``scripts/arm_survey.py`` runs it), over ``--seeds`` noise seeds and each number of
+   ``--repeats``: the smallest and largest eigenvalue of M_estimate^-1 M_true over the
+   seeds. The gain design checks true inertias 1/4 to 32 times its estimate, so an
+   eigenvalue outside that range is an estimate the design does not cover.
+3. **Under friction** (the files' own and the industrial preset): TALOS's left arm under
+   its URDF's 1 N m Coulomb friction (G's largest error, the periods taken) and SO-101's
+   wrist_roll under the industrial preset (the estimate of M_jj over the true one).
+4. **Over the move**: how much Panda's true inertia changes shape between its start and
+   11 poses along the default move (generalised eigenvalues of M(q) against M(q0)), the
+   range the design's check of 1/4 to 32 is sized for.
+5. **Coarse encoders**: the periods (and seconds) the identification takes on table1 under
+   the ``collaborative`` preset (a period's delay, a 100 Hz drive, friction, velocity by
+   difference) with its 2^18 counts a turn and with 2^14 and 2^12.
+
+Prints one table per measurement.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from rnc import load_robot
+from rnc.design.identification import identify_inertia
+from rnc.sim.conditions import CONDITIONS
+from rnc.sim.disturbances import TorqueNoise
+from rnc.sim.plant import Plant, PlantConfig
+from rnc.studies.poses import default_q0, default_qref
+from rnc.urdf.catalog import example_robot_data_share
+from rnc.urdf.robot import Robot
+
+
+def ideal(name: str) -> dict:
+    robot = load_robot(name)
+    q0 = default_q0(robot)
+    estimate = identify_inertia(Plant(robot, q0=q0))
+    true = robot.mass_matrix(q0)
+    return {"arm": name,
+            "M_rel_error": float(np.linalg.norm(estimate.inertia - true) / np.linalg.norm(true)),
+            "M_diag_rel_error": float(np.abs(np.diag(estimate.inertia) / np.diag(true) - 1).max()),
+            "G_error_N_m": float(np.abs(estimate.gravity - robot.gravity_torque(q0)).max()),
+            "periods": estimate.steps}
+
+
+def noisy(name: str, seeds: int, repeats: int) -> dict:
+    robot = load_robot(name)
+    q0 = default_q0(robot)
+    true = robot.mass_matrix(q0)
+    amplitude = tuple(5.0 * np.diag(true))
+    ratios = []
+    for seed in range(seeds):
+        config = PlantConfig(noise=TorqueNoise(amplitude, seed=seed))
+        estimate = identify_inertia(Plant(robot, config, q0=q0), repeats=repeats)
+        ratios.append(np.linalg.eigvals(np.linalg.solve(estimate.inertia, true)).real)
+    return {"arm": name, "repeats": repeats, "seeds": seeds,
+            "smallest": float(min(r.min() for r in ratios)),
+            "largest": float(max(r.max() for r in ratios))}
+
+
+def with_friction() -> list[dict]:
+    talos = load_robot("talos_left_arm")
+    q0 = default_q0(talos)
+    estimate = identify_inertia(Plant(talos, PlantConfig(conditions=CONDITIONS["urdf"]), q0=q0))
+    rows = [{"arm": "talos_left_arm", "conditions": "urdf",
+             "G_error_N_m": float(np.abs(estimate.gravity - talos.gravity_torque(q0)).max()),
+             "periods": estimate.steps}]
+    so101 = Robot.from_urdf(example_robot_data_share() / "example-robot-data" / "robots"
+                            / "so_arm_description" / "urdf" / "so101.urdf")
+    q0 = default_q0(so101)
+    estimate = identify_inertia(Plant(so101, PlantConfig(conditions=CONDITIONS["industrial"]),
+                                      q0=q0))
+    j = so101.joint_names.index("wrist_roll")
+    rows.append({"arm": "so101 wrist_roll", "conditions": "industrial",
+                 "M_jj_estimate_over_true": float(estimate.inertia[j, j]
+                                                  / so101.mass_matrix(q0)[j, j]),
+                 "periods": estimate.steps})
+    return rows
+
+
+def over_the_move(name: str) -> dict:
+    robot = load_robot(name)
+    q0 = default_q0(robot)
+    q_ref = default_qref(robot, q0)
+    start = robot.mass_matrix(q0)
+    values = np.concatenate([
+        np.linalg.eigvals(np.linalg.solve(start, robot.mass_matrix(q0 + s * (q_ref - q0)))).real
+        for s in np.linspace(0.0, 1.0, 11)])
+    return {"arm": name, "largest_joint_move_rad": float(np.abs(q_ref - q0).max()),
+            "smallest": float(values.min()), "largest": float(values.max())}
+
+
+def coarse(counts: float) -> dict:
+    robot = load_robot("table1")
+    conditions = replace(CONDITIONS["collaborative"], encoder_counts=counts)
+    start = time.perf_counter()
+    estimate = identify_inertia(Plant(robot, PlantConfig(conditions=conditions),
+                                      q0=default_q0(robot)))
+    return {"counts": counts, "periods": estimate.steps,
+            "seconds": time.perf_counter() - start}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seeds", type=int, default=8, help="noise seeds (default: 8)")
+    parser.add_argument("--repeats", default="8,16,32",
+                        help="repeats to compare under noise (default: 8,16,32; rnc's is 16)")
+    parser.add_argument("--json", type=Path, help="write every row here too")
+    args = parser.parse_args()
+    result: dict = {"ideal": [ideal(name) for name in ("table1", "ur5", "panda")]}
+    print("ideal world: arm, M rel. error (Frobenius), largest diagonal error, "
+          "G error [N m], periods")
+    for row in result["ideal"]:
+        print(f"  {row['arm']:8s} {row['M_rel_error']:.2e}  {row['M_diag_rel_error']:.2e}  "
+              f"{row['G_error_N_m']:.2e}  {row['periods']}")
+    repeats = [int(r) for r in args.repeats.split(",")]
+    result["noise"] = [noisy(name, args.seeds, r) for name in ("ur5", "panda") for r in repeats]
+    print(f"torque noise 5 rad/s^2 x M_jj, {args.seeds} seeds: arm, repeats, eigenvalues "
+          "of M_est^-1 M_true (smallest, largest over the seeds; the design covers 1/4-32)")
+    for row in result["noise"]:
+        print(f"  {row['arm']:8s} {row['repeats']:3d}  {row['smallest']:.3f}  {row['largest']:.3f}")
+    result["friction"] = with_friction()
+    print("friction:")
+    for row in result["friction"]:
+        shown = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
+                          for k, v in row.items() if k != "arm")
+        print(f"  {row['arm']}: {shown}")
+    result["move"] = over_the_move("panda")
+    move = result["move"]
+    print(f"over the default move (each joint up to {move['largest_joint_move_rad']:.2f} rad): "
+          f"{move['arm']}'s M(q) against M(q0), generalised eigenvalues "
+          f"{move['smallest']:.2f} to {move['largest']:.2f}")
+    result["coarse"] = [coarse(2.0 ** bits) for bits in (18, 14, 12)]
+    print("table1 under collaborative: counts a turn, periods, seconds")
+    for row in result["coarse"]:
+        print(f"  2^{int(np.log2(row['counts']))}  {row['periods']}  {row['seconds']:.1f}")
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
