@@ -105,7 +105,8 @@ def add_parser(commands: Any) -> None:
     _add_axis_options(parser)
     parser.add_argument("--gains", choices=["paper", "auto", "model"],
                         help="the law's gain design: paper (15/50/2), auto (identified "
-                        "inertia), model (default: paper on table1, auto on any other arm)")
+                        "inertia), model (default: paper on table1, where auto's beta = 0 "
+                        "leaves the default map nothing to show; auto on any other arm)")
     parser.add_argument("--dt", type=float,
                         help="control period where dt is not an axis [s] (default: 0.001)")
     parser.add_argument("--noise", type=float,
