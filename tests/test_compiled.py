@@ -477,23 +477,57 @@ def test_a_planted_index_is_never_unpickled_from_a_shared_folder(compiled_cache,
     assert not marker.exists()
 
 
+#: Stops a process at its first cache miss, after the load, before numba compiles: what
+#: follows a miss (compiling, caching, loading next time) is the fixture's to check.
+STOP_AT_MISS = textwrap.dedent("""
+    import json, os, sys
+    from rnc.control.neural import _cache
+    original = _cache.TrustedCache.load_overload
+    def load_then_stop(self, sig, target_context):
+        loaded = original(self, sig, target_context)
+        if loaded is None:
+            print(json.dumps({"miss": True}))
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
+        return loaded
+    _cache.TrustedCache.load_overload = load_then_stop
+""")
+
+
+#: A controller with effort limits (the other variant), reported; the process ends there.
+LIMITED_CALL = textwrap.dedent("""
+    import json, os, sys
+    import numpy as np
+    from rnc.control.neural import NeuralController
+    from rnc.control.neural.backend import kernel_report
+    kernel = NeuralController(3, effort_limit=np.full(3, 10.0)).kernel.name
+    print(json.dumps({"kernel": kernel, **kernel_report()}))
+    sys.stdout.flush()
+    os._exit(0)
+""")
+
+
 @needs_numba
-def test_a_damaged_cache_file_is_deleted_and_compiled_again(compiled_cache, tmp_path):
-    """A data file cut short: deleted, said once with its name, compiled and cached again."""
+def test_a_damaged_cache_file_is_deleted_said_once_and_read_as_a_miss(compiled_cache, tmp_path):
+    """A data file cut short: deleted, said once with its name, and a cache miss, which
+    compiles and caches as a fresh cache's miss does (the fixture compiles one)."""
     root, folder = _copy(compiled_cache, tmp_path)
     data = sorted(folder.glob("*.nbc"))[0]  # .1.nbc: the first variant, no effort limits
     size = data.stat().st_size
     with data.open("r+b") as handle:
         handle.truncate(size // 3)
-    report, stderr = _first_call(root)
-    assert report["kernel"] == "numba" and report["compile"][VARIANT]["cache"] == "miss"
+    report, stderr = _first_call(root, prelude=STOP_AT_MISS)
+    assert report == {"miss": True}
     (line,) = _lines(stderr)
     assert line.startswith(f"rnc: removed a damaged cache file of the compiled neural law, "
                            f"{data} (UnpicklingError: ")
     assert line.endswith("; compiling it again (15-40 s, once)")
-    assert data.stat().st_size > size // 3 and data.stat().st_mode & 0o777 == 0o600
-    again, stderr = _first_call(root)
-    assert again["compile"][VARIANT]["cache"] == "hit" and _lines(stderr) == []
+    assert not data.exists()
+    # The other variant's file is untouched, and still loads.
+    report, stderr = _first_call(root, prelude=LIMITED_CALL)
+    assert report["kernel"] == "numba" and report["compile"]["effort limits"]["cache"] == "hit"
+    assert _lines(stderr) == []
 
 
 @needs_numba
