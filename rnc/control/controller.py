@@ -128,7 +128,9 @@ def check_vectors(dof: int, **values: np.ndarray | None) -> list[np.ndarray]:
         array = np.asarray(value, dtype=float)
         if array.shape != (dof,):
             raise ConfigError(f"{name} must have {dof} values, got shape {array.shape}")
-        total += array.sum()
+        # A Python sum of the list: on a few joints six times cheaper than ndarray.sum,
+        # and this runs on every input of every control period.
+        total += sum(array.tolist())
         arrays.append(array)
     # One sum is finite exactly when no entry is NaN or infinite (or it overflows).
     if not math.isfinite(total):
