@@ -49,8 +49,8 @@ MAX_JOINTS = 64
 # --------------------------------------------------------------------------------------
 # Runs: steps, log, wall time.
 
-#: Most control steps of one run (duration / dt): 1e10, 2.3 days of the single-arm loop
-#: at its measured 20 us a step; it also keeps every step count exact in a float (< 2^53).
+#: Most control steps of one run (duration / dt): 1e10, 4 days of the single-arm loop
+#: at its measured 35 us a step; it also keeps every step count exact in a float (< 2^53).
 MAX_STEPS = 10**10
 #: Most periods the gain design steps its linearised loop through (the move and 2 s
 #: after it, :func:`rnc.studies.runs.prepare`): 1e7, about 2 min at the 12 us a period
@@ -86,16 +86,17 @@ MAX_WALL_TIME = 3600.0
 
 #: The single-arm closed loop's cost per step [s]: STEP_BASE + STEP_PER_JOINT d +
 #: STEP_PER_WEIGHT d m, the compiled kernel, every step logged. Measured by
-#: ``scripts/step_cost.py`` on this project's 2-core machine, quiet: 15.8 / 18.6 / 18.2 us
-#: on table1 / UR5 / Panda at the designs' m, 46 / 102 / 60 us at m = 512.
-STEP_BASE, STEP_PER_JOINT, STEP_PER_WEIGHT = 16e-6, 0.4e-6, 0.03e-6
+#: ``scripts/step_cost.py`` on this project's 2-core machine, quiet: 34-41 us on table1,
+#: UR5 and Panda at the designs' m (two runs; Panda once 62 us), 55 / 71 / 127 us at
+#: m = 512.
+STEP_BASE, STEP_PER_JOINT, STEP_PER_WEIGHT = 33e-6, 0.4e-6, 0.03e-6
 #: The batched engine's cost per arm-step [s]: BATCH_PER_JOINT d + STEP_PER_WEIGHT d m +
 #: BATCH_OVERHEAD / sqrt(N) for N arms (the same script, one thread: 20-22 us at N = 1,
 #: 2.2-4.7 us at 16, 1.2-3.1 us at 256 on the three arms; within 2x above them).
 BATCH_PER_JOINT, BATCH_OVERHEAD = 0.3e-6, 20e-6
 #: The same loops with the numpy kernel take this many times longer (README, Performance:
-#: 48.5-66.6 us against 20.0-23.1 us a step).
-NUMPY_FACTOR = 3.0
+#: 62-78 us against 34-39 us a step).
+NUMPY_FACTOR = 2.0
 #: Each physics sub-step beyond the first adds the plant's step [s] (README, Performance:
 #: 6.7-6.9 us on table1).
 SUBSTEP_SECONDS = 7e-6
