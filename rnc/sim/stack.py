@@ -57,7 +57,7 @@ class ControllerStack:
                 laws.setdefault(key, []).append(b)
             else:
                 self.each.append((b, controller))
-        self.kernels: list[tuple[np.ndarray, NeuralKernel, np.ndarray]] = []
+        self.kernels: list[tuple[np.ndarray, NeuralKernel, np.ndarray | None]] = []
         for rows in laws.values():
             configs = [controllers[b] for b in rows]
             limit = None if effort_limit is None else np.array(effort_limit)[rows]
@@ -65,7 +65,8 @@ class ControllerStack:
                                  effort_limit=limit)
             # Without damping J J^T can be singular: a single run reports that at once.
             undamped = np.array([c.damping <= 0.0 for c in configs])  # type: ignore[union-attr]
-            self.kernels.append((np.array(rows), kernel, undamped))
+            # None when every member is damped: the step then skips the rank check.
+            self.kernels.append((np.array(rows), kernel, undamped if undamped.any() else None))
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray,
              v_ref: np.ndarray, a_ref: np.ndarray, u_applied: np.ndarray | None,
@@ -93,7 +94,7 @@ class ControllerStack:
             u[rows] = kernel.step(t, q_, v_, q_ref_, v_ref_, applied)
             self.feedforward[rows] = kernel.u_nc
             self.lyapunov[rows] = kernel.lyapunov
-            if undamped.any():
+            if undamped is not None:
                 lost = undamped & ~np.isfinite(kernel.dw2).all(axis=(1, 2))
                 for b in rows[lost]:
                     self.failures[int(b)] = ("dU_NC/dW has lost rank (J J^T singular); set a "

@@ -117,6 +117,8 @@ class World:
                           limits.effort, limits.velocity) for c in conditions]
         self.viscous = np.array([p[0] for p in pairs])
         self.coulomb = np.array([p[1] for p in pairs])
+        # Asked at every sub-step: decided once.
+        self._viscous, self._coulomb = bool(self.viscous.any()), bool(self.coulomb.any())
         if integrator == "rk4" and self.coulomb.any():
             raise ConfigError("Coulomb friction needs the semi_implicit_euler integrator "
                               "(its stiction is written for it); give --friction none or "
@@ -216,11 +218,11 @@ class World:
 
         ``q`` is Pinocchio's configuration, (N, nq).
         """
-        if not self.viscous.any() and not self.coulomb.any():
+        if not self._viscous and not self._coulomb:
             return self.payloads.aba(q, v, tau), self.friction
         a = self.payloads.aba(q, v, tau - self.viscous * v)
         stick: np.ndarray | float = 0.0
-        if self.coulomb.any():
+        if self._coulomb:
             a, stick = coulomb(self.payloads.inverse_inertia(q), v, a, h, self.coulomb)
         # What friction exerted: implicit viscous on v_(k+1), and the Coulomb torque.
         return a, stick - self.viscous * (v + h * a)
