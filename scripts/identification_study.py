@@ -134,7 +134,8 @@ def main() -> int:
     print(f"torque noise 5 rad/s^2 x M_jj, {args.seeds} seeds: arm, repeats, eigenvalues "
           "of M_est^-1 M_true (smallest, largest over the seeds; the design covers 1/4-32)")
     for row in result["noise"]:
-        print(f"  {row['arm']:8s} {row['repeats']:3d}  {row['smallest']:.3f}  {row['largest']:.3f}")
+        print(f"  {row['arm']:8s} {row['repeats']:3d}  {row['smallest']:.3f}  "
+              f"{row['largest']:.3f}")
     result["friction"] = with_friction()
     print("friction:")
     for row in result["friction"]:
