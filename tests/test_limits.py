@@ -250,3 +250,17 @@ def test_design_predicts_the_peak_speed_of_the_move():
     measured = np.abs(result.rollout.v).max(axis=0)
     moving = measured > 0.1 * measured.max()
     np.testing.assert_allclose(expected[moving], measured[moving], rtol=0.1)
+
+
+def test_a_replay_caption_says_which_limit_a_run_passed():
+    """The paper's step with the designed gains drives Table 1's wrist past its velocity
+    limit: the replay's caption (and the notebook's summary) say so beside the status, as
+    the summary line does, not only "not_converged"."""
+    from rnc.viz._describe import joined, outcome_facts
+
+    rollout = execute(load_robot("table1"), RunSpec(reference="step", duration=1.0)).rollout
+    worst = max((b for b in rollout.breaches() if b["limit"] == "velocity"),
+                key=lambda b: b["peak"] / b["bound"])
+    text = joined(outcome_facts(rollout))
+    assert f"status not_converged (past a limit: {worst['joint']} reached " in text
+    assert f"{worst['peak'] / worst['bound']:.3g}x its velocity limit" in text

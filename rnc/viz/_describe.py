@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ..sim.metrics import breach_text
 from ..sim.rollout import Rollout
 
 #: Units of the world's conditions (:class:`rnc.sim.conditions.Conditions`), for captions;
@@ -138,6 +139,9 @@ def run_facts(rollout: Rollout, robot: str | None = None, joints: int | None = N
 def outcome_facts(rollout: Rollout) -> list[tuple[str, str]]:
     """(label, value) of how the run went: t_f, status, final error, settling."""
     status = rollout.status + (f": {rollout.stop_reason}" if rollout.stop_reason else "")
+    breach = breach_text(rollout.breaches()) if len(rollout.t) else None
+    if breach:  # why a run that reached its goal is not converged, as its summary line says
+        status += f" (past a limit: {breach})"
     facts = [("t_f", f"{rollout.duration:g} s, dt {rollout.dt:g} s"), ("status", status)]
     if len(rollout.t):
         facts.append(("final error",
