@@ -264,3 +264,22 @@ def test_a_replay_caption_says_which_limit_a_run_passed():
     text = joined(outcome_facts(rollout))
     assert f"status not_converged (past a limit: {worst['joint']} reached " in text
     assert f"{worst['peak'] / worst['bound']:.3g}x its velocity limit" in text
+
+
+def test_a_design_that_fits_no_limit_says_so_before_the_run(capsys):
+    """The paper's step with the designed gains: no bandwidth keeps it inside UR5's limits,
+    and the user hears which predicted peak is worst before the run, not only after."""
+    result = execute(load_robot("ur5"), RunSpec(reference="step", duration=0.5))
+    gains = result.summary["gains"]
+    assert gains["fits_limits"] is False
+    (line,) = [x for x in capsys.readouterr().err.splitlines() if "no gains" in x]
+    shares = [peak / limit for peak, limit in zip(gains["expected_peak_torque_N_m"],
+                                                  load_robot("ur5").joint_limits.effort,
+                                                  strict=True)]
+    assert line.startswith("rnc: no gains of the design keep this step inside the limits "
+                           "(predicted peak |U| of shoulder_pan_joint ")
+    assert f"{max(shares):.2g}x its limit 150 N m" in line
+    assert f"p = {gains['bandwidth_rad_s']:g} rad/s" in line and "--reference quintic" in line
+    capsys.readouterr()
+    execute(load_robot("ur5"), RunSpec(duration=0.5))  # the default move fits: nothing said
+    assert "no gains" not in capsys.readouterr().err

@@ -63,7 +63,7 @@ class Holding:
         gravity = self.gravity_at(q0)  # identified once per pose: read again, not redone
         worst = HoldCheck(gravity, effort).worst
         moved = np.flatnonzero(found != q0)
-        _notice(f"rnc: the default start needs {abs(gravity[worst]):.3g} N m on "
+        notice(f"rnc: the default start needs {abs(gravity[worst]):.3g} N m on "
                 f"{self.robot.joint_names[worst]} ({self.kind}), more than "
                 f"{HOLD_SHARE:.0%} of its effort limit {effort[worst]:.3g} N m; starting "
                 "where " + ", ".join(self.robot.joint_names[j] for j in moved)
@@ -77,7 +77,7 @@ class Holding:
         """The target if the actuators can hold it (:func:`check_target`)."""
         return check_target(self.robot.joint_names, q0, q_ref, effort, self.gravity_at,
                             "model" if self.estimate is None else "identified at the target",
-                            given=given, notice=_notice)
+                            given=given, notice=notice)
 
     def _identified(self, pose: np.ndarray) -> InertiaEstimate:
         key = np.asarray(pose, dtype=float).tobytes()
@@ -87,5 +87,6 @@ class Holding:
         return self._estimates[key]
 
 
-def _notice(line: str) -> None:
+def notice(line: str) -> None:
+    """A line on standard error, before the run: what the plan changed or cannot do."""
     print(line, file=sys.stderr, flush=True)

@@ -56,7 +56,7 @@ from ..sim.trajectory import (
 )
 from ..urdf.robot import Robot
 from ..urdf.scaling import scaled_robot
-from .holding import Holding
+from .holding import Holding, notice
 
 # default_q0 and default_qref are the pipeline's names too: callers import them from here.
 from .poses import default_q0 as default_q0
@@ -415,9 +415,33 @@ def _plan(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
     design = get_design(spec.gains)(DesignTask(robot, q0, reference, checked, probe,
                                                estimate=estimate, effort=effort,
                                                progress=progress))
+    if design.fits_limits is False:
+        notice(unfit_text(robot, design, effort, spec.reference))
     duration = spec.duration or (DEFAULT_DURATION if move_time is None
                                  else move_time + settling_time_after(design))
     return _Plan(reference, move_time, duration, design, q0, q_ref)
+
+
+def unfit_text(robot: Robot, design: GainDesign, effort: np.ndarray | None,
+               reference: str) -> str:
+    """Why a design that fits no limit runs anyway: its worst predicted peak, said first."""
+    names, limits = robot.joint_names, robot.joint_limits
+    worst: tuple[float, str] = (0.0, "")
+    for peaks, bounds, what, unit in (
+            (design.expected_peak_velocity, limits.velocity, "|v|", "rad/s"),
+            (design.expected_peak_torque, effort, "|U|", "N m")):
+        if peaks is None or bounds is None:
+            continue
+        for j, (peak, bound) in enumerate(zip(peaks, bounds, strict=True)):
+            if np.isfinite(bound) and bound > 0 and peak / bound > worst[0]:
+                worst = (peak / bound, f"peak {what} of {names[j]} {peak:.3g} {unit}, "
+                                       f"{peak / bound:.2g}x its limit {bound:.3g} {unit}")
+    hint = ("; a quintic move (--reference quintic) is timed to fit"
+            if reference == "step" else "")
+    return (f"rnc: no gains of the design keep this {reference} inside the limits (predicted "
+            f"{worst[1] or 'peaks past the limits'}); it runs the closest that meets the "
+            f"stability margin, p = {design.bandwidth:g} rad/s, and the verdict names any "
+            f"limit passed{hint}")
 
 
 def settling_time_after(design: GainDesign) -> float:
