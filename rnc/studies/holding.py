@@ -64,10 +64,10 @@ class Holding:
         worst = HoldCheck(gravity, effort).worst
         moved = np.flatnonzero(found != q0)
         notice(f"rnc: the default start needs {abs(gravity[worst]):.3g} N m on "
-                f"{self.robot.joint_names[worst]} ({self.kind}), more than "
-                f"{HOLD_SHARE:.0%} of its effort limit {effort[worst]:.3g} N m; starting "
-                "where " + ", ".join(self.robot.joint_names[j] for j in moved)
-                + " takes the load off instead: --q0=" + ",".join(f"{x:.6g}" for x in found))
+               f"{self.robot.joint_names[worst]} ({self.kind}), more than "
+               f"{HOLD_SHARE:.0%} of its effort limit {effort[worst]:.3g} N m; starting "
+               "where " + ", ".join(self.robot.joint_names[j] for j in moved)
+               + " takes the load off instead: --q0=" + ",".join(f"{x:.6g}" for x in found))
         if self.estimate is not None:
             self.estimate = self._identified(found)
         return found, (default_qref(self.robot, found) if default_target else q_ref)

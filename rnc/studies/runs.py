@@ -416,14 +416,14 @@ def _plan(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
                                                estimate=estimate, effort=effort,
                                                progress=progress))
     if design.fits_limits is False:
-        notice(unfit_text(robot, design, effort, spec.reference))
+        notice(_unfit_text(robot, design, effort, spec.reference))
     duration = spec.duration or (DEFAULT_DURATION if move_time is None
                                  else move_time + settling_time_after(design))
     return _Plan(reference, move_time, duration, design, q0, q_ref)
 
 
-def unfit_text(robot: Robot, design: GainDesign, effort: np.ndarray | None,
-               reference: str) -> str:
+def _unfit_text(robot: Robot, design: GainDesign, effort: np.ndarray | None,
+                reference: str) -> str:
     """Why a design that fits no limit runs anyway: its worst predicted peak, said first."""
     names, limits = robot.joint_names, robot.joint_limits
     worst: tuple[float, str] = (0.0, "")
