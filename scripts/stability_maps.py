@@ -32,7 +32,11 @@ MAPS = {
     "ur5_paper_gain_inertia": ("ur5", ("gain_scale", "inertia_scale"), {"gains": "paper"}),
     # The condition axes, seen by the extended model only.
     "table1_delay_gain": ("table1", ("delay", "gain_scale"), {}),
+    # Slow growth needs time to reach the divergence bounds: the same maps over 10 s.
+    "table1_delay_gain_10s": ("table1", ("delay", "gain_scale"), {"duration": 10.0}),
     "table1_dt_velocity_filter": ("table1", ("dt", "velocity_time_constant"), {}),
+    "table1_dt_velocity_filter_10s": ("table1", ("dt", "velocity_time_constant"),
+                                      {"duration": 10.0}),
     "table1_encoder_velocity_filter": ("table1", ("encoder_counts", "velocity_time_constant"),
                                        {}),
 }
