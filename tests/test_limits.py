@@ -277,8 +277,8 @@ def test_a_design_that_fits_no_limit_says_so_before_the_run(capsys):
                                                   load_robot("ur5").joint_limits.effort,
                                                   strict=True)]
     assert line.startswith("rnc: no gains of the design keep this step inside the limits "
-                           "(predicted peak |U| of shoulder_pan_joint ")
-    assert f"{max(shares):.2g}x its limit 150 N m" in line
+                           "less their margins (predicted peak |U| of shoulder_pan_joint ")
+    assert f"{max(shares):.2g}x its limit 150 N m, where the design allows 0.8x" in line
     assert f"p = {gains['bandwidth_rad_s']:g} rad/s" in line and "--reference quintic" in line
     capsys.readouterr()
     execute(load_robot("ur5"), RunSpec(duration=0.5))  # the default move fits: nothing said
