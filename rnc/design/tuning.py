@@ -212,10 +212,22 @@ class TorqueFit:
     def worst(self, peak_u: np.ndarray, peak_v: np.ndarray,
               options: DesignOptions) -> float:
         """The largest peak as a share of its allowance (<= 1: the prediction fits)."""
-        shares = [peak_u / ((1.0 - options.torque_margin) * self.effort)]
-        if self.velocity is not None:
-            shares.append(peak_v / ((1.0 - options.velocity_margin) * self.velocity))
-        return float(max(np.max(x, initial=0.0) for x in shares))
+        shares = allowance_shares(peak_u, peak_v, self.effort, self.velocity, options)
+        return float(max(np.max(x, initial=0.0) for x in shares if x is not None))
+
+
+def allowance_shares(peak_u: np.ndarray, peak_v: np.ndarray, effort: np.ndarray,
+                     velocity: np.ndarray | None, options: DesignOptions
+                     ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Per joint, each predicted peak over its allowance, the limit less its margin.
+
+    Returns:
+        (peak |U| shares, peak |v| shares or None without velocity limits); <= 1 fits.
+    """
+    torque = peak_u / ((1.0 - options.torque_margin) * effort)
+    if velocity is None:
+        return torque, None
+    return torque, peak_v / ((1.0 - options.velocity_margin) * velocity)
 
 
 def default_hidden(dof: int) -> int:

@@ -28,7 +28,13 @@ from ..budgets import (
 )
 from ..control import ControllerSetup, get_controller
 from ..design.identification import identify_inertia
-from ..design.tuning import DesignOptions, DesignTask, GainDesign, get_design
+from ..design.tuning import (
+    DesignOptions,
+    DesignTask,
+    GainDesign,
+    allowance_shares,
+    get_design,
+)
 from ..exceptions import ConfigError, UnknownNameError
 from ..sim.batch import BatchMember, BatchResult, run_batch
 from ..sim.conditions import Conditions
@@ -427,26 +433,29 @@ def _unfit_text(robot: Robot, design: GainDesign, effort: np.ndarray | None,
     """Why a design that fits no limit runs anyway: its worst predicted peak, said first.
 
     A peak fits when it is below its limit less the design's margin
-    (:class:`~rnc.design.tuning.DesignOptions`), so the worst may be under the limit itself.
+    (:func:`~rnc.design.tuning.allowance_shares`), so the worst may be under the limit
+    itself.
     """
-    names, limits, options = robot.joint_names, robot.joint_limits, DesignOptions()
-    worst: tuple[float, str] = (0.0, "")
-    for peaks, bounds, margin, what, unit in (
-            (design.expected_peak_velocity, limits.velocity, options.velocity_margin, "|v|",
-             "rad/s"),
-            (design.expected_peak_torque, effort, options.torque_margin, "|U|", "N m")):
-        if peaks is None or bounds is None:
-            continue
-        for j, (peak, bound) in enumerate(zip(peaks, bounds, strict=True)):
-            if np.isfinite(bound) and bound > 0 and peak / (bound * (1 - margin)) > worst[0]:
-                worst = (peak / (bound * (1 - margin)),
-                         f"peak {what} of {names[j]} {peak:.3g} {unit}, {peak / bound:.2g}x "
-                         f"its limit {bound:.3g} {unit}, where the design allows "
-                         f"{1 - margin:.2g}x")
+    options, limits = DesignOptions(), robot.joint_limits
+    worst = ""
+    if (effort is not None and design.expected_peak_torque is not None
+            and design.expected_peak_velocity is not None):
+        peaks = (design.expected_peak_torque, design.expected_peak_velocity)
+        shares = allowance_shares(*peaks, effort, limits.velocity, options)
+        rows = [(share, kind, j) for kind, values in enumerate(shares) if values is not None
+                for j, share in enumerate(values) if np.isfinite(share)]
+        if rows:
+            _, kind, j = max(rows)
+            peak, bound = peaks[kind][j], (effort, limits.velocity)[kind][j]
+            what, unit = (("|U|", "N m"), ("|v|", "rad/s"))[kind]
+            margin = (options.torque_margin, options.velocity_margin)[kind]
+            worst = (f"peak {what} of {robot.joint_names[j]} {peak:.3g} {unit}, "
+                     f"{peak / bound:.2g}x its limit {bound:.3g} {unit}, where the design "
+                     f"allows {1 - margin:.2g}x")
     hint = ("; a quintic move (--reference quintic) is timed to fit"
             if reference == "step" else "")
     return (f"rnc: no gains of the design keep this {reference} inside the limits less their "
-            f"margins (predicted {worst[1] or 'peaks past them'}); it runs the closest that "
+            f"margins (predicted {worst or 'peaks past them'}); it runs the closest that "
             f"meets the stability margin, p = {design.bandwidth:g} rad/s, and the verdict "
             f"names any limit passed{hint}")
 
