@@ -119,7 +119,7 @@ class World:
         self.coulomb = np.array([p[1] for p in pairs])
         # Asked at every sub-step: decided once.
         self._viscous, self._coulomb = bool(self.viscous.any()), bool(self.coulomb.any())
-        if integrator == "rk4" and self.coulomb.any():
+        if integrator == "rk4" and self._coulomb:
             raise ConfigError("Coulomb friction needs the semi_implicit_euler integrator "
                               "(its stiction is written for it); give --friction none or "
                               "a viscous one only, or --integrator semi_implicit_euler")
