@@ -230,6 +230,47 @@ def allowance_shares(peak_u: np.ndarray, peak_v: np.ndarray, effort: np.ndarray,
     return torque, peak_v / ((1.0 - options.velocity_margin) * velocity)
 
 
+def unfit_text(design: GainDesign, names: Sequence[str], effort: np.ndarray | None,
+               velocity: np.ndarray | None, reference: str,
+               options: DesignOptions | None = None) -> str:
+    """Why a design that fits no limit runs anyway: its worst predicted peak, said first.
+
+    A peak fits when it is below its limit less the design's margin
+    (:func:`allowance_shares`), so the worst may be under the limit itself.
+
+    Args:
+        design: a design whose ``fits_limits`` is False.
+        names: the joints' names.
+        effort: the torque limits it was fitted to [N m].
+        velocity: the velocity limits [rad/s], or None.
+        reference: the reference's name (``step``, ``quintic``, ...).
+        options: the design's options (default: :class:`DesignOptions`'s).
+    """
+    options = options or DesignOptions()
+    worst = ""
+    if (effort is not None and design.expected_peak_torque is not None
+            and design.expected_peak_velocity is not None):
+        peaks = (design.expected_peak_torque, design.expected_peak_velocity)
+        shares = allowance_shares(*peaks, effort, velocity, options)
+        rows = [(share, kind, j) for kind, values in enumerate(shares) if values is not None
+                for j, share in enumerate(values) if np.isfinite(share)]
+        if rows:
+            _, kind, j = max(rows)
+            bounds = (effort, velocity)[kind]
+            assert bounds is not None  # a share was computed against it
+            peak, bound = peaks[kind][j], bounds[j]
+            what, unit = (("|U|", "N m"), ("|v|", "rad/s"))[kind]
+            margin = (options.torque_margin, options.velocity_margin)[kind]
+            worst = (f"peak {what} of {names[j]} {peak:.3g} {unit}, {peak / bound:.2g}x its "
+                     f"limit {bound:.3g} {unit}, where the design allows {1 - margin:.2g}x")
+    hint = ("; a quintic move (--reference quintic) is timed to fit"
+            if reference == "step" else "")
+    return (f"rnc: no gains of the design keep this {reference} inside the limits less their "
+            f"margins (predicted {worst or 'peaks past them'}); it runs the closest that "
+            f"meets the stability margin, p = {design.bandwidth:g} rad/s, and the verdict "
+            f"names any limit passed{hint}")
+
+
 def default_hidden(dof: int) -> int:
     """The designs' m when none is asked: 1 for up to 3 joints (the paper's), else 8."""
     return 1 if dof <= 3 else 8

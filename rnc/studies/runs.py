@@ -28,13 +28,7 @@ from ..budgets import (
 )
 from ..control import ControllerSetup, get_controller
 from ..design.identification import identify_inertia
-from ..design.tuning import (
-    DesignOptions,
-    DesignTask,
-    GainDesign,
-    allowance_shares,
-    get_design,
-)
+from ..design.tuning import DesignTask, GainDesign, get_design, unfit_text
 from ..exceptions import ConfigError, UnknownNameError
 from ..sim.batch import BatchMember, BatchResult, run_batch
 from ..sim.conditions import Conditions
@@ -422,42 +416,11 @@ def _plan(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
                                                estimate=estimate, effort=effort,
                                                progress=progress))
     if design.fits_limits is False:
-        notice(_unfit_text(robot, design, effort, spec.reference))
+        notice(unfit_text(design, robot.joint_names, effort,
+                          robot.joint_limits.velocity, spec.reference))
     duration = spec.duration or (DEFAULT_DURATION if move_time is None
                                  else move_time + settling_time_after(design))
     return _Plan(reference, move_time, duration, design, q0, q_ref)
-
-
-def _unfit_text(robot: Robot, design: GainDesign, effort: np.ndarray | None,
-                reference: str) -> str:
-    """Why a design that fits no limit runs anyway: its worst predicted peak, said first.
-
-    A peak fits when it is below its limit less the design's margin
-    (:func:`~rnc.design.tuning.allowance_shares`), so the worst may be under the limit
-    itself.
-    """
-    options, limits = DesignOptions(), robot.joint_limits
-    worst = ""
-    if (effort is not None and design.expected_peak_torque is not None
-            and design.expected_peak_velocity is not None):
-        peaks = (design.expected_peak_torque, design.expected_peak_velocity)
-        shares = allowance_shares(*peaks, effort, limits.velocity, options)
-        rows = [(share, kind, j) for kind, values in enumerate(shares) if values is not None
-                for j, share in enumerate(values) if np.isfinite(share)]
-        if rows:
-            _, kind, j = max(rows)
-            peak, bound = peaks[kind][j], (effort, limits.velocity)[kind][j]
-            what, unit = (("|U|", "N m"), ("|v|", "rad/s"))[kind]
-            margin = (options.torque_margin, options.velocity_margin)[kind]
-            worst = (f"peak {what} of {robot.joint_names[j]} {peak:.3g} {unit}, "
-                     f"{peak / bound:.2g}x its limit {bound:.3g} {unit}, where the design "
-                     f"allows {1 - margin:.2g}x")
-    hint = ("; a quintic move (--reference quintic) is timed to fit"
-            if reference == "step" else "")
-    return (f"rnc: no gains of the design keep this {reference} inside the limits less their "
-            f"margins (predicted {worst or 'peaks past them'}); it runs the closest that "
-            f"meets the stability margin, p = {design.bandwidth:g} rad/s, and the verdict "
-            f"names any limit passed{hint}")
 
 
 def settling_time_after(design: GainDesign) -> float:
