@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """How well the model-free identification behind ``--gains auto`` reads an arm.
 
-``python scripts/identification_study.py [--seeds 8] [--repeats 8,16,32] [--json out.json]``
+``python scripts/identification_study.py [--seeds 8] [--repeats 8,16,32] [--gravity]
+[--json out.json]``
 
-Three measurements, each through the public API (``rnc.design.identification``), each
+Six measurements, each through the public API (``rnc.design.identification``), each
 compared with Pinocchio's model of the same arm (which the identification never reads):
 
 1. **Ideal world** (table1, UR5, Panda at their default start): M's relative error
@@ -23,6 +24,11 @@ compared with Pinocchio's model of the same arm (which the identification never 
 5. **Coarse encoders**: the periods (and seconds) the identification takes on table1 under
    the ``collaborative`` preset (a period's delay, a 100 Hz drive, friction, velocity by
    difference) with its 2^18 counts a turn and with 2^14 and 2^12.
+6. **G on every catalog arm** (``--gravity``), at its default start and target, under
+   ``ideal``, ``urdf`` and ``industrial``: G's largest error as a share of its joint's
+   effort limit, read as -M a_0 from the pulses alone (``hold_tries=0``) and held
+   (:func:`~rnc.design.identification.holding_torque`, the default), with the poses the
+   drives cannot hold (|G| past 90 % of a limit) counted apart.
 
 Prints one table per measurement.
 """
@@ -43,7 +49,7 @@ from rnc.sim.conditions import CONDITIONS
 from rnc.sim.disturbances import TorqueNoise
 from rnc.sim.plant import Plant, PlantConfig
 from rnc.studies.poses import default_q0, default_qref
-from rnc.urdf.catalog import example_robot_data_share
+from rnc.urdf.catalog import ROBOTS, example_robot_data_share
 from rnc.urdf.robot import Robot
 
 
@@ -116,12 +122,51 @@ def coarse(counts: float) -> dict:
             "seconds": time.perf_counter() - start}
 
 
+def gravity_errors(name: str, conditions: str) -> list[dict]:
+    """G's largest error over the joints, a share of each limit, at the start and target."""
+    robot = load_robot(name)
+    q0 = default_q0(robot)
+    limits = robot.effort_limits
+    limited = np.isfinite(limits) & (limits > 0)  # the joints a share is taken of
+    rows = []
+    for pose, q in (("start", q0), ("target", default_qref(robot, q0))):
+        true = robot.gravity_torque(q)
+        row = {"arm": name, "conditions": conditions, "pose": pose,
+               "holdable": bool(np.all(np.abs(true[limited]) <= 0.9 * limits[limited]))}
+        for label, tries in (("first_guess", 0), ("held", None)):
+            options = {} if tries is None else {"hold_tries": tries}
+            plant = Plant(robot, PlantConfig(conditions=CONDITIONS[conditions]), q0=q)
+            estimate = identify_inertia(plant, **options)
+            error = np.abs(estimate.gravity - true)[limited] / limits[limited]
+            row[label] = float(error.max(initial=0.0))
+        rows.append(row)
+    return rows
+
+
+def gravity_table(rows: list[dict]) -> None:
+    """Per preset: the worst error over the holdable poses, first guess and held."""
+    print("G's largest error / effort limit over every catalog arm's start and target "
+          "(holdable poses; first guess -M a_0 -> held):")
+    for conditions in ("ideal", "urdf", "industrial"):
+        chosen = [r for r in rows if r["conditions"] == conditions and r["holdable"]]
+        if not chosen:
+            continue
+        worst = max(chosen, key=lambda r: r["held"])
+        print(f"  {conditions:10s} {len(chosen)} poses: first guess up to "
+              f"{max(r['first_guess'] for r in chosen):.3f}, held up to {worst['held']:.3f} "
+              f"({worst['arm']} {worst['pose']}); held > 0.05 on "
+              f"{sum(r['held'] > 0.05 for r in chosen)}, first guess > 0.05 on "
+              f"{sum(r['first_guess'] > 0.05 for r in chosen)}")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=8, help="noise seeds (default: 8)")
     parser.add_argument("--repeats", default="8,16,32",
                         help="repeats to compare under noise (default: 8,16,32; rnc's is 16)")
     parser.add_argument("--json", type=Path, help="write every row here too")
+    parser.add_argument("--gravity", action="store_true",
+                        help="also measurement 6, G on every catalog arm (a few minutes)")
     args = parser.parse_args()
     result: dict = {"ideal": [ideal(name) for name in ("table1", "ur5", "panda")]}
     print("ideal world: arm, M rel. error (Frobenius), largest diagonal error, "
@@ -151,6 +196,11 @@ def main() -> int:
     print("table1 under collaborative: counts a turn, periods, seconds")
     for row in result["coarse"]:
         print(f"  2^{int(np.log2(row['counts']))}  {row['periods']}  {row['seconds']:.1f}")
+    if args.gravity:
+        result["gravity"] = [row for name in ROBOTS
+                             for conditions in ("ideal", "urdf", "industrial")
+                             for row in gravity_errors(name, conditions)]
+        gravity_table(result["gravity"])
     if args.json:
         args.json.write_text(json.dumps(result, indent=1))
     return 0

@@ -21,8 +21,9 @@ class InertiaEstimate:
         pulses: torque pulse per joint [N m].
         steps: control periods the identification took.
         drift: largest joint motion during the identification [rad].
-        gravity: the torque that holds the arm at the pose, G(q) = -M a_0 from the
-            accelerations a_0 measured at rest with no torque [N m].
+        gravity: the torque that holds the arm at the pose, G(q): first -M a_0 from the
+            accelerations a_0 measured at rest with no torque, then the torque found to
+            hold it (:func:`holding_torque`) [N m].
         source: ``"identified"`` (model-free) or ``"model"`` (Pinocchio's mass matrix).
     """
 
@@ -46,6 +47,9 @@ def identify_inertia(
     max_window: int = 512,
     counts: float = 50.0,
     max_move: float = 0.02,
+    hold_window: int = 32,
+    hold_tries: int = 20,
+    hold_tolerance: float = 1e-3,
 ) -> InertiaEstimate:
     """Estimate M at the plant's current pose from measured positions alone.
 
@@ -74,8 +78,12 @@ def identify_inertia(
     noiseless simulation, end them). The window at rest measures a_0 = -M^-1 G(q): the
     gravity estimate (zero where stiction holds the arm). The measured M^-1 is
     symmetrised and its eigenvalues floored at ``floor`` times the largest, so that noise
-    cannot make the estimate indefinite. Uses only ``plant.step`` and ``plant.measure``:
-    no model.
+    cannot make the estimate indefinite. G = -M a_0 is then only as good as M: where
+    friction holds some joints while others slide, the columns read the constrained arm
+    and M may be several times off (UR5's wrist_1 30x under ``industrial``), and G with it
+    (20 N m of wrist_1's 28 N m limit). So -M a_0 is only the first guess of G, which
+    :func:`holding_torque` refines by holding the arm: G is the torque under which it stays
+    still, whatever M's error. Uses only ``plant.step`` and ``plant.measure``: no model.
 
     Args:
         plant: the arm, at the pose of interest and at rest.
@@ -90,6 +98,11 @@ def identify_inertia(
         counts: the displacement a window aims at, in encoder steps.
         max_move: the largest displacement the larger pulse may cause [rad or m], at
             least twice ``counts`` encoder steps.
+        hold_window: periods each trial torque of :func:`holding_torque` is held.
+        hold_tries: Newton steps of :func:`holding_torque` at most (0: G = -M a_0).
+        hold_tolerance: :func:`holding_torque` stops once its next correction of G is
+            below this share of each joint's effort limit (of ``min_pulse`` where the
+            limit is missing).
 
     Returns:
         The estimate; the plant has moved on by ``steps`` periods.
@@ -128,8 +141,119 @@ def identify_inertia(
     inertia = 0.5 * (inertia + inertia.T)
     # A joint friction holds at the strongest pulse has no column to read: its drive
     # need not hold it against gravity either (stiction does).
-    gravity = np.where(held, 0.0, -inertia @ at_rest)
+    guess = np.where(held, 0.0, -inertia @ at_rest)
+    drives = plant.effort_limit  # what they deliver (inf: no limit), not the file's 0
+    scale = np.where(np.isfinite(drives), drives, min_pulse)
+    gravity = holding_torque(probe, inertia, guess, drives, resolution, hold_window,
+                             hold_tries, hold_tolerance * scale)
     return InertiaEstimate(inertia, inverse, pulses, probe.steps, probe.drift, gravity)
+
+
+def holding_torque(probe: _Probe, inertia: np.ndarray, guess: np.ndarray,
+                   limits: np.ndarray, resolution: np.ndarray, size: int, tries: int,
+                   tolerance: np.ndarray) -> np.ndarray:
+    """The torque that holds the arm still at the pose: G(q), model-free, from ``guess``.
+
+    Newton on the acceleration measured late in a window of ``size`` periods from rest
+    under a constant torque (:meth:`_Probe.acceleration`; the drives' delay and lag are
+    over by then): tau <- tau - s B a, with B the estimated M at first, s halved
+    (backtracking) until |a| falls, and B updated after each step with the response
+    measured (Broyden's secant update). A wrong M only slows the first steps: they stop
+    where the arm stays still
+    (or within the stiction band where friction holds a joint, an error below its
+    Coulomb friction), where |a| is within what the encoders resolve, or where the next
+    correction of G is within ``tolerance``. A joint that
+    its effort limit cannot hold (the drive saturates) gets the Newton step beyond the
+    limit from the best torque tried (at least the limit, since the joint still sags
+    there): G past the limit, as the feasibility check needs.
+
+    Args:
+        probe: the windows on the plant.
+        inertia: the estimated M [kg m^2].
+        guess: the first torque tried, -M a_0 [N m].
+        limits: effort limits [N m] (inf: none).
+        resolution: the encoders' resolution per joint [rad or m] (0: exact).
+        size: periods each trial torque is held.
+        tries: Newton steps at most.
+        tolerance: the correction of G small enough to stop at, per joint [N m].
+    """
+    if tries < 1:
+        return guess
+    cap = np.where(np.isfinite(limits), limits, np.inf)
+    torque = np.clip(guess, -cap, cap)
+    acceleration = probe.acceleration(torque, size)
+    # Below this each joint's late motion is within a count or two of the encoders.
+    floor = 2.0 * resolution / (probe.late_span(size) * probe.plant.config.dt) ** 2
+
+    def settled(torque_step: np.ndarray) -> np.ndarray:
+        return (np.abs(acceleration) <= floor) | (np.abs(torque_step) <= tolerance)
+
+    jacobian = np.array(inertia, dtype=float)  # d torque / d acceleration, Broyden-updated
+    for _ in range(tries):
+        step, cost = -jacobian @ acceleration, np.linalg.norm(acceleration)
+        if np.all(settled(step)):
+            break
+        for _ in range(_HALVINGS):
+            trial = np.clip(torque + step, -cap, cap)
+            moved = probe.acceleration(trial, size)
+            if np.linalg.norm(moved) < cost:
+                break
+            step *= 0.5
+        else:
+            break  # no step along -B a makes the arm move less: the sweeps go on
+        # Broyden's update along the step taken: where M is off (friction, a pose far
+        # from the linear one) the next steps learn the arm's response as measured.
+        change, pushed = moved - acceleration, trial - torque
+        jacobian += np.outer(pushed - jacobian @ change, change) / (change @ change)
+        torque, acceleration = trial, moved
+    # Where the Newton steps stalled (friction holding some joints while others slide
+    # makes the arm's response piecewise), joint by joint: a secant on each joint's own
+    # acceleration (Gauss-Seidel, which converges on the positive definite M^-1).
+    for _ in range(_SWEEPS):
+        todo = np.flatnonzero(~settled(-np.diag(jacobian) * acceleration))
+        if not len(todo):
+            break
+        for j in todo:
+            torque, acceleration = _secant(probe, int(j), torque, acceleration, jacobian[j, j],
+                                           cap[j], floor[j], size)
+    # A drive at its limit whose joint still sags cannot hold it: |G| is past the limit,
+    # as far as the last Newton step says (at least the limit). Elsewhere, the best torque
+    # measured, not an extrapolation through B.
+    beyond = torque - jacobian @ acceleration
+    sagging = (np.abs(torque) >= cap) & (np.abs(acceleration) > floor) & (
+        acceleration * torque < 0.0)
+    return np.where(sagging, np.sign(torque) * np.maximum(beyond * np.sign(torque), cap),
+                    torque)
+
+
+def _secant(probe: _Probe, j: int, torque: np.ndarray, acceleration: np.ndarray,
+            slope: float, cap: float, floor: float, size: int
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Joint j's torque moved to stop its own acceleration: the best (torque, a) measured.
+
+    The first step divides by ``slope`` (B's diagonal), the next by the measured one.
+    """
+    before, reading = torque[j], acceleration[j]
+    target = float(np.clip(before - slope * reading, -cap, cap))
+    for _ in range(_SECANT_STEPS):
+        trial = torque.copy()
+        trial[j] = target
+        moved = probe.acceleration(trial, size)
+        if abs(moved[j]) < abs(acceleration[j]):
+            torque, acceleration = trial, moved
+        if abs(moved[j]) <= floor or moved[j] == reading or target == before:
+            break
+        before, reading, target = target, moved[j], float(np.clip(
+            target - moved[j] * (target - before) / (moved[j] - reading), -cap, cap))
+    return torque, acceleration
+
+
+#: Halvings of a Newton step of :func:`holding_torque` before it gives up.
+_HALVINGS = 8
+#: Joint-by-joint sweeps of :func:`holding_torque` after the Newton steps, at most.
+_SWEEPS = 4
+#: Secant steps per joint and sweep, at most.
+_SECANT_STEPS = 4
 
 
 def _search(probe: _Probe, j: int, pulse: float, strongest: float, size: int,
@@ -217,6 +341,37 @@ class _Probe:
         second = moves[2][joint] - moves[0][joint]
         share = (moves[1][joint] - moves[0][joint]) / second if second > 0 else 0.0
         return (moves[2] - moves[1]) / (pulse * weight), rest, float(share)
+
+    @staticmethod
+    def late_span(size: int) -> int:
+        """Periods between the three readings of :meth:`acceleration`."""
+        return (size - size // 4) // 2
+
+    def acceleration(self, torque: np.ndarray, size: int) -> np.ndarray:
+        """From rest at the pose, ``torque`` held: the acceleration late in the window.
+
+        The second difference of the positions read at periods W/4, W/4 + h and
+        W/4 + 2 h (h = :meth:`late_span`), averaged over the repeats, so that the drives'
+        delay and lag of a few periods, over by W/4, do not enter it.
+        """
+        plant, span = self.plant, self.late_span(size)
+        marks = {size // 4 + i * span: i for i in range(3)}
+        readings = []
+        for _ in range(self.repeats):
+            plant.reset_state(*self.start)
+            positions = np.zeros((3, plant.model.nv))
+            for k in range(1, max(marks) + 1):
+                plant.step(torque)
+                if k in marks:
+                    positions[marks[k]] = plant.measure()[0]
+            self.steps += max(marks)
+            self.drift = max(self.drift, float(np.abs(plant.q - self.start[0]).max()))
+            readings.append(positions)
+            if len(readings) == 2 and np.array_equal(readings[0], readings[1]):
+                del readings[1]  # nothing random: the same positions again
+                break
+        first, middle, last = np.mean(readings, axis=0)
+        return (last - 2.0 * middle + first) / (span * plant.config.dt) ** 2
 
     def _window(self, joint: int, torques: np.ndarray) -> np.ndarray:
         """From the pose at rest, the positions read after ``torques`` on ``joint`` [rad]."""
