@@ -171,5 +171,9 @@ class SchedulerUnreachableError(RncError, ConnectionError):
             "and that the scheduler is running, or wait longer with --scheduler-timeout")
 
 
+class StictionError(ConfigError):
+    """A joint's Coulomb friction is more than the controller builds up within the run."""
+
+
 class SingularJacobianError(RncError, ArithmeticError):
     """dU_NC/dW (dU_NC/dW)^T is singular and the pseudo-inverse has no damping."""

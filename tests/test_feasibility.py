@@ -120,3 +120,36 @@ def test_a_default_start_the_arm_cannot_hold_is_moved_to_one_it_can(weak_arm, tm
     robot = Robot.from_urdf(weak_arm)
     assert abs(robot.gravity_torque(start)[1]) <= HOLD_SHARE * 10.0
     assert abs(robot.gravity_torque(np.zeros(3))[1]) > HOLD_SHARE * 10.0
+
+
+def test_the_breakaway_time_is_when_the_pid_of_the_gains_pushes_through():
+    """A stuck joint (error held at the move's, no speed): the PID's own torque, stepped
+    at 1 kHz, reaches the Coulomb friction when breakaway_times says (Kp e = 120 N m at
+    once, Ki e = 50 N m/s more: 200 N m at 1.6 s); a joint with no move never waits."""
+    from rnc.control.pid import PIDController
+    from rnc.design.feasibility import breakaway_times
+
+    kp, ki, kd = np.diag([240.0, 240.0]), np.diag([100.0, 100.0]), np.diag([30.0, 30.0])
+    move, coulomb = np.array([0.5, 0.0]), np.array([200.0, 200.0])
+    times = breakaway_times(kp, ki, move, coulomb)
+    assert times[1] == 0.0
+    pid = PIDController(2, kp, ki, kd, None)
+    q, q_ref, zero = np.zeros(2), move, np.zeros(2)
+    t = 0.0
+    while pid.step(t, q, zero, q_ref, zero, zero, None)[0] < coulomb[0]:
+        t += 1e-3
+    assert t == pytest.approx(times[0], abs=2e-3)
+    assert breakaway_times(kp, ki, move, np.array([100.0, 0.0]))[0] == 0.0  # Kp e is enough
+
+
+def test_a_preset_friction_that_holds_a_joint_for_the_whole_run_is_refused(tmp_path, capsys):
+    """finger_edu's file gives each joint 1000 N m, a placeholder: the industrial preset's
+    2 % of it (20 N m) is more than the gains push with on a 6e-4 kg m^2 finger's error for
+    the whole run. Refused, exit 2, naming the joint and what to give instead; its own
+    file's conditions run."""
+    argv = ["run", "--robot", "finger_edu", "--quiet", "--no-figures", "--duration", "1"]
+    assert main([*argv, "--conditions", "industrial", "--out", str(tmp_path / "no")]) == 2
+    err = capsys.readouterr().err
+    assert "finger_middle_to_lower_joint would stick for the whole run" in err
+    assert "2% of its effort limit 1e+03 N m" in err and "--friction" in err
+    assert main([*argv, "--out", str(tmp_path / "yes")]) in (0, 3)

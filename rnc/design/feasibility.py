@@ -1,4 +1,4 @@
-"""Whether the actuators can hold the arm at its target against gravity, before a run.
+"""Before a run: can the actuators hold the target, and do the gains break stiction in time.
 
 A target whose gravity torque G(q_ref) needs more than an actuator delivers cannot be
 reached, whatever the controller: the arm sags away and the actuator saturates for the
@@ -8,6 +8,11 @@ error); :func:`holdable_start` finds a start near a pose that fails it. Where G 
 from is the gain design's business: identified model-free at the pose for ``auto``
 (:func:`rnc.design.identification.identify_inertia`), from the model for the model-based
 designs.
+
+A joint whose Coulomb friction is more than the gains push with on the move's error,
+until past the run's end (:func:`breakaway_times`), never moves: such a run is refused
+(:func:`check_breakaway`), as a preset's friction taken as a share of a placeholder effort
+limit does (finger_edu's 1000 N m under ``industrial``: 20 N m on a 6e-4 kg m^2 finger).
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, StictionError
 
 #: Share of each effort limit the gravity torque at the target may take; the rest is
 #: left for the feedback that holds the arm there and for the estimate's error.
@@ -188,3 +193,57 @@ def holdable_start(q0: np.ndarray, gravity_at: GravityAt, effort: np.ndarray,
             return None  # at its range's end: this joint cannot take the load off
         pose[j] = moved
     return None
+
+
+def breakaway_times(kp: np.ndarray, ki: np.ndarray, move: np.ndarray,
+                    coulomb: np.ndarray) -> np.ndarray:
+    """When each joint's stiction gives, with the whole move's error held [s].
+
+    While a joint sticks its error stays the move's, and the law pushes on it as the PID
+    its parameters are (:func:`rnc.control.pid.pid_gains`): Kp_jj |e| at once, then
+    Ki_jj |e| more each second. The joint breaks away once that reaches its Coulomb
+    friction: (F_c - Kp_jj |e|) / (Ki_jj |e|); 0 where it is reached at once or the joint
+    has nothing to move, inf where it never is.
+
+    Args:
+        kp: the proportional gain, d x d [N m/rad].
+        ki: the integral gain, d x d [N m/(rad s)].
+        move: q_ref - q0 [rad].
+        coulomb: F_c per joint [N m].
+    """
+    error = np.abs(np.asarray(move, dtype=float))
+    short = np.maximum(np.asarray(coulomb, dtype=float) - np.diag(kp) * error, 0.0)
+    pushed = np.diag(ki) * error
+    stuck = (short > 0.0) & (error > 0.0)
+    with np.errstate(divide="ignore"):
+        return np.where(stuck, short / np.where(stuck, pushed, 1.0), 0.0)
+
+
+def check_breakaway(names: Sequence[str], times: np.ndarray, coulomb: np.ndarray,
+                    duration: float, share: float | None = None,
+                    effort: np.ndarray | None = None) -> None:
+    """Refuse a run in which a joint's stiction outlasts it (:func:`breakaway_times`).
+
+    Args:
+        names: the joints' names.
+        times: when each joint breaks away [s].
+        coulomb: F_c per joint [N m].
+        duration: t_f [s].
+        share: F_c as a share of the effort limits (a preset's), for the message.
+        effort: the effort limits [N m], with ``share``.
+
+    Raises:
+        StictionError: naming the joint, its friction, when it would break away and the
+            run's duration.
+    """
+    j = int(np.argmax(times))
+    if not times[j] > duration:
+        return
+    origin = ("" if share is None or effort is None
+              else f", {share:.0%} of its effort limit {effort[j]:.3g} N m")
+    raise StictionError(
+        f"{names[j]} would stick for the whole run: the gains push on its error with less "
+        f"than its Coulomb friction ({coulomb[j]:.3g} N m{origin}) until {times[j]:.3g} s, "
+        f"and the run ends at {duration:.3g} s; give the drive's own friction (--friction "
+        "VISCOUS,COULOMB; a preset's share of a placeholder limit is no drive's) or a "
+        "longer --duration")

@@ -27,11 +27,12 @@ from ..budgets import (
     step_seconds,
 )
 from ..control import ControllerSetup, get_controller
+from ..design.feasibility import breakaway_times, check_breakaway
 from ..design.identification import identify_inertia
 from ..design.tuning import DesignTask, GainDesign, get_design, unfit_text
 from ..exceptions import ConfigError, UnknownNameError
 from ..sim.batch import BatchMember, BatchResult, run_batch
-from ..sim.conditions import Conditions
+from ..sim.conditions import Conditions, friction
 from ..sim.disturbances import LoadChange, TorqueNoise
 from ..sim.metrics import TOLERANCE
 from ..sim.plant import INTEGRATORS, Integrator, Plant, PlantConfig, effort_limits
@@ -420,7 +421,24 @@ def _plan(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
                           robot.joint_limits.velocity, spec.reference))
     duration = spec.duration or (DEFAULT_DURATION if move_time is None
                                  else move_time + settling_time_after(design))
+    _check_stiction(robot, plant_config.conditions, design, q_ref - q0, duration)
     return _Plan(reference, move_time, duration, design, q0, q_ref)
+
+
+def _check_stiction(robot: Robot, conditions: Conditions, design: GainDesign,
+                    move: np.ndarray, duration: float) -> None:
+    """Refuse a run whose gains would not break a joint's stiction before it ends."""
+    from ..control.pid import pid_gains
+
+    limits = robot.joint_limits
+    coulomb = friction(conditions, np.array(robot.model.damping),
+                       np.array(robot.model.friction), limits.effort, limits.velocity)[1]
+    if not coulomb.any():
+        return
+    kp, ki, _ = pid_gains(design.neural, robot.nv)
+    times = breakaway_times(kp, ki, move, coulomb)
+    check_breakaway(robot.joint_names, times, coulomb, duration, conditions.coulomb_share,
+                    limits.effort)
 
 
 def settling_time_after(design: GainDesign) -> float:
