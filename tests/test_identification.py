@@ -65,3 +65,18 @@ def test_a_pose_the_drives_cannot_hold_is_read_past_their_limit(conditions):
     estimate = identify_inertia(plant)
     assert estimate.gravity[s1] <= -robot.effort_limits[s1]
     assert not HoldCheck(estimate.gravity, robot.effort_limits).fits
+
+
+def test_an_arm_without_effort_limits_is_held_without_a_floating_point_error():
+    """example-robot-data's simple double pendulum states no effort limits (0: none) and
+    hangs at its start with G exactly 0: the drives have no cap to sag at, and G is read
+    as 0 with every floating-point error raised (as the run's plan does), not as the NaN
+    of 0 x inf (which made `rnc run` refuse the file)."""
+    root = example_robot_data_share() / "example-robot-data" / "robots"
+    robot = Robot.from_urdf(root / "double_pendulum_description" / "urdf"
+                            / "double_pendulum_simple.urdf")
+    q0 = default_q0(robot)
+    assert not np.any(robot.gravity_torque(q0))  # the premise: a zero torque to hold
+    with np.errstate(over="raise", invalid="raise"):
+        estimate = identify_inertia(Plant(robot, q0=q0))
+    np.testing.assert_array_equal(estimate.gravity, 0.0)

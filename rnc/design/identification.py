@@ -221,9 +221,10 @@ def holding_torque(probe: _Probe, inertia: np.ndarray, guess: np.ndarray,
     # measured, not an extrapolation through B.
     beyond = torque - jacobian @ acceleration
     sagging = (np.abs(torque) >= cap) & (np.abs(acceleration) > floor) & (
-        acceleration * torque < 0.0)
-    return np.where(sagging, np.sign(torque) * np.maximum(beyond * np.sign(torque), cap),
-                    torque)
+        acceleration * torque < 0.0)  # only where the cap is finite: |torque| reached it
+    reach = np.where(beyond * torque > 0.0, np.abs(beyond), 0.0)
+    past = np.sign(torque) * np.maximum(reach, np.where(sagging, cap, 0.0))
+    return np.where(sagging, past, torque)
 
 
 def _secant(probe: _Probe, j: int, torque: np.ndarray, acceleration: np.ndarray,
