@@ -145,11 +145,15 @@ def test_the_breakaway_time_is_when_the_pid_of_the_gains_pushes_through():
 def test_a_preset_friction_that_holds_a_joint_for_the_whole_run_is_refused(tmp_path, capsys):
     """finger_edu's file gives each joint 1000 N m, a placeholder: the industrial preset's
     2 % of it (20 N m) is more than the gains push with on a 6e-4 kg m^2 finger's error for
-    the whole run. Refused, exit 2, naming the joint and what to give instead; its own
-    file's conditions run."""
-    argv = ["run", "--robot", "finger_edu", "--quiet", "--no-figures", "--duration", "1"]
-    assert main([*argv, "--conditions", "industrial", "--out", str(tmp_path / "no")]) == 2
+    the whole run. At the default duration it is refused, exit 2, naming the joint and what
+    to give instead; a duration the user chose is theirs: said, and run (and not
+    converged). Its own file's conditions run."""
+    argv = ["run", "--robot", "finger_edu", "--quiet", "--no-figures"]
+    industrial = [*argv, "--conditions", "industrial"]
+    assert main([*industrial, "--out", str(tmp_path / "no")]) == 2
     err = capsys.readouterr().err
     assert "finger_middle_to_lower_joint would stick for the whole run" in err
     assert "2% of its effort limit 1e+03 N m" in err and "--friction" in err
-    assert main([*argv, "--out", str(tmp_path / "yes")]) in (0, 3)
+    assert main([*industrial, "--duration", "1", "--out", str(tmp_path / "short")]) == 3
+    assert "rnc: finger_middle_to_lower_joint would stick" in capsys.readouterr().err
+    assert main([*argv, "--duration", "1", "--out", str(tmp_path / "yes")]) in (0, 3)

@@ -92,10 +92,14 @@ def test_the_time_shown_follows_the_animation(browser, tmp_path):
         moved = page.evaluate("viewer.animator.actions[0].time")
         assert moved == pytest.approx(1.25)
         page.click("#rnc-play")
-        page.wait_for_function("window.rncPlayer.time() > 1.4", timeout=10_000)
-        assert page.inner_text("#rnc-play") == "pause"
-        later = float(page.inner_text("#rnc-time").split()[2])
-        assert 1.25 < later <= 2.0
+        # The label and the time read in the same frame as the playing state: a slow
+        # machine may reach the end (and show "play" again) between two separate reads.
+        label, shown = page.wait_for_function("""() => viewer.animator.playing
+            && window.rncPlayer.time() > 1.4 && [
+              document.getElementById("rnc-play").innerText,
+              document.getElementById("rnc-time").innerText]""", timeout=10_000).json_value()
+        assert label == "pause"
+        assert 1.25 < float(shown.split()[2]) <= 2.0
         page.wait_for_function("!viewer.animator.playing", timeout=10_000)
         assert page.inner_text("#rnc-time") == "t = 2.00 s of 2.00 s"
         page.click("#rnc-play")  # at the end: from the start again

@@ -197,11 +197,13 @@ def holdable_start(q0: np.ndarray, gravity_at: GravityAt, effort: np.ndarray,
 
 def breakaway_times(kp: np.ndarray, ki: np.ndarray, move: np.ndarray,
                     coulomb: np.ndarray) -> np.ndarray:
-    """When each joint's stiction gives, with the whole move's error held [s].
+    """When each joint's stiction gives, stuck at the start while the others move [s].
 
     While a joint sticks its error stays the move's, and the law pushes on it as the PID
     its parameters are (:func:`rnc.control.pid.pid_gains`): Kp_jj |e| at once, then
-    Ki_jj |e| more each second. The joint breaks away once that reaches its Coulomb
+    Ki_jj |e| more each second, once the other joints have reached their targets (the
+    gains' off-diagonal terms then push no more; while the others still err, they may
+    push with or against it). The joint breaks away once that reaches its Coulomb
     friction: (F_c - Kp_jj |e|) / (Ki_jj |e|); 0 where it is reached at once or the joint
     has nothing to move, inf where it never is.
 
@@ -221,7 +223,8 @@ def breakaway_times(kp: np.ndarray, ki: np.ndarray, move: np.ndarray,
 
 def check_breakaway(names: Sequence[str], times: np.ndarray, coulomb: np.ndarray,
                     duration: float, share: float | None = None,
-                    effort: np.ndarray | None = None) -> None:
+                    effort: np.ndarray | None = None,
+                    notice: Callable[[str], None] | None = None) -> None:
     """Refuse a run in which a joint's stiction outlasts it (:func:`breakaway_times`).
 
     Args:
@@ -231,19 +234,24 @@ def check_breakaway(names: Sequence[str], times: np.ndarray, coulomb: np.ndarray
         duration: t_f [s].
         share: F_c as a share of the effort limits (a preset's), for the message.
         effort: the effort limits [N m], with ``share``.
+        notice: where to say it instead of refusing (a duration the user chose: a short
+            run is theirs to watch); None: refuse.
 
     Raises:
-        StictionError: naming the joint, its friction, when it would break away and the
-            run's duration.
+        StictionError: no ``notice``; naming the joint, its friction, when it would
+            break away and the run's duration.
     """
     j = int(np.argmax(times))
     if not times[j] > duration:
         return
     origin = ("" if share is None or effort is None
               else f", {share:.0%} of its effort limit {effort[j]:.3g} N m")
+    text = (f"{names[j]} would stick for the whole run: the gains push on its error with "
+            f"less than its Coulomb friction ({coulomb[j]:.3g} N m{origin}) until "
+            f"{times[j]:.3g} s, and the run ends at {duration:.3g} s")
+    if notice is not None:
+        notice(f"rnc: {text}")
+        return
     raise StictionError(
-        f"{names[j]} would stick for the whole run: the gains push on its error with less "
-        f"than its Coulomb friction ({coulomb[j]:.3g} N m{origin}) until {times[j]:.3g} s, "
-        f"and the run ends at {duration:.3g} s; give the drive's own friction (--friction "
-        "VISCOUS,COULOMB; a preset's share of a placeholder limit is no drive's) or a "
-        "longer --duration")
+        f"{text}; give the drive's own friction (--friction VISCOUS,COULOMB; a preset's "
+        "share of a placeholder limit is no drive's) or a longer --duration")

@@ -421,13 +421,17 @@ def _plan(robot: Robot, spec: RunSpec, q0: np.ndarray, q_ref: np.ndarray,
                           robot.joint_limits.velocity, spec.reference))
     duration = spec.duration or (DEFAULT_DURATION if move_time is None
                                  else move_time + settling_time_after(design))
-    _check_stiction(robot, plant_config.conditions, design, q_ref - q0, duration)
+    _check_stiction(robot, plant_config.conditions, design, q_ref - q0, duration,
+                    given=spec.duration is not None)
     return _Plan(reference, move_time, duration, design, q0, q_ref)
 
 
 def _check_stiction(robot: Robot, conditions: Conditions, design: GainDesign,
-                    move: np.ndarray, duration: float) -> None:
-    """Refuse a run whose gains would not break a joint's stiction before it ends."""
+                    move: np.ndarray, duration: float, given: bool) -> None:
+    """Refuse a run whose gains would not break a joint's stiction before it ends.
+
+    ``given``: the user chose the duration; then it is said on stderr, and the run goes.
+    """
     from ..control.pid import pid_gains
 
     limits = robot.joint_limits
@@ -438,7 +442,7 @@ def _check_stiction(robot: Robot, conditions: Conditions, design: GainDesign,
     kp, ki, _ = pid_gains(design.neural, robot.nv)
     times = breakaway_times(kp, ki, move, coulomb)
     check_breakaway(robot.joint_names, times, coulomb, duration, conditions.coulomb_share,
-                    limits.effort)
+                    limits.effort, notice if given else None)
 
 
 def settling_time_after(design: GainDesign) -> float:
