@@ -158,14 +158,14 @@ def holding_torque(probe: _Probe, inertia: np.ndarray, guess: np.ndarray,
     under a constant torque (:meth:`_Probe.acceleration`; the drives' delay and lag are
     over by then): tau <- tau - s B a, with B the estimated M at first, s halved
     (backtracking) until |a| falls, and B updated after each step with the response
-    measured (Broyden's secant update). A wrong M only slows the first steps: they stop
-    where the arm stays still
-    (or within the stiction band where friction holds a joint, an error below its
+    measured (Broyden's secant update), so that a wrong M only slows the first steps.
+    Where those stall, secant sweeps joint by joint. They stop where the arm stays still
+    (or within the stiction band where friction holds a joint: an error below its
     Coulomb friction), where |a| is within what the encoders resolve, or where the next
-    correction of G is within ``tolerance``. A joint that
-    its effort limit cannot hold (the drive saturates) gets the Newton step beyond the
-    limit from the best torque tried (at least the limit, since the joint still sags
-    there): G past the limit, as the feasibility check needs.
+    correction of G is within ``tolerance``. A joint its effort limit cannot hold (the
+    drive saturates, and the joint still sags there) is given the Newton step beyond the
+    limit from the best torque tried, at least the limit: G past the limit, as the
+    feasibility check needs.
 
     Args:
         probe: the windows on the plant.

@@ -14,11 +14,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..exceptions import ConfigError, lookup
+
+if TYPE_CHECKING:
+    from ..urdf.robot import Robot
 
 #: How the sensors give the velocity (``Conditions.velocity``).
 VELOCITY_ESTIMATES = ("exact", "difference", "filtered")
@@ -171,6 +174,13 @@ def friction(conditions: Conditions, urdf_damping: np.ndarray, urdf_friction: np
         viscous = np.where(rated, conditions.viscous_share * np.where(rated, effort, 0.0)
                            / np.where(rated, velocity, 1.0), 0.0)
     return scale * viscous, scale * coulomb
+
+
+def robot_friction(conditions: Conditions, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """(viscous, Coulomb) per joint of ``robot`` (:func:`friction`, from its URDF and limits)."""
+    model, limits = robot.model, robot.joint_limits
+    return friction(conditions, np.array(model.damping), np.array(model.friction),
+                    limits.effort, limits.velocity)
 
 
 def preset(name: str) -> Conditions:

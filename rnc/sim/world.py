@@ -49,7 +49,7 @@ from .._platform import available_cores
 from ..exceptions import ConfigError
 from ..urdf.robot import Robot
 from .actuators import Actuators
-from .conditions import Conditions, friction
+from .conditions import Conditions, robot_friction
 from .disturbances import NOISE_BLOCK, LoadChange, LoadSchedule, TorqueNoise
 from .sensors import Sensors
 
@@ -111,10 +111,7 @@ class World:
         self.effort = (np.full((size, d), np.inf) if effort_limit is None
                        else np.array(np.broadcast_to(effort_limit, (size, d)), dtype=float))
         conditions = list(conditions or [Conditions()] * size)
-        model = robot.model
-        limits = robot.joint_limits
-        pairs = [friction(c, np.array(model.damping), np.array(model.friction),
-                          limits.effort, limits.velocity) for c in conditions]
+        pairs = [robot_friction(c, robot) for c in conditions]
         self.viscous = np.array([p[0] for p in pairs])
         self.coulomb = np.array([p[1] for p in pairs])
         # Asked at every sub-step: decided once.

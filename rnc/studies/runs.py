@@ -32,7 +32,7 @@ from ..design.identification import identify_inertia
 from ..design.tuning import DesignTask, GainDesign, get_design, unfit_text
 from ..exceptions import ConfigError, UnknownNameError
 from ..sim.batch import BatchMember, BatchResult, run_batch
-from ..sim.conditions import Conditions, friction
+from ..sim.conditions import Conditions, robot_friction
 from ..sim.disturbances import LoadChange, TorqueNoise
 from ..sim.metrics import TOLERANCE
 from ..sim.plant import INTEGRATORS, Integrator, Plant, PlantConfig, effort_limits
@@ -434,15 +434,13 @@ def _check_stiction(robot: Robot, conditions: Conditions, design: GainDesign,
     """
     from ..control.pid import pid_gains
 
-    limits = robot.joint_limits
-    coulomb = friction(conditions, np.array(robot.model.damping),
-                       np.array(robot.model.friction), limits.effort, limits.velocity)[1]
+    coulomb = robot_friction(conditions, robot)[1]
     if not coulomb.any():
         return
     kp, ki, _ = pid_gains(design.neural, robot.nv)
     times = breakaway_times(kp, ki, move, coulomb)
     check_breakaway(robot.joint_names, times, coulomb, duration, conditions.coulomb_share,
-                    limits.effort, notice if given else None)
+                    robot.joint_limits.effort, notice if given else None)
 
 
 def settling_time_after(design: GainDesign) -> float:
