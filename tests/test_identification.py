@@ -80,3 +80,22 @@ def test_an_arm_without_effort_limits_is_held_without_a_floating_point_error():
     with np.errstate(over="raise", invalid="raise"):
         estimate = identify_inertia(Plant(robot, q0=q0))
     np.testing.assert_array_equal(estimate.gravity, 0.0)
+
+
+def test_torque_noise_does_not_keep_the_holding_going():
+    """UR5 under the arm survey's torque noise (5 rad/s^2 x M_jj, seed 0): -M a_0 is 0.1
+    of a limit off; held, within 0.01, and the steps stop at what the repeats resolve
+    (twice the standard error of their mean) instead of chasing the noise: at most twice
+    the periods of the pulses alone (6.7x when the noise kept the steps going)."""
+    from rnc.sim.disturbances import TorqueNoise
+
+    robot = load_robot("ur5")
+    q0 = default_q0(robot)
+    noise = TorqueNoise(tuple(5.0 * np.diag(robot.mass_matrix(q0))), seed=0)
+    config = PlantConfig(noise=noise)
+    first = identify_inertia(Plant(robot, config, q0=q0), hold_tries=0)
+    held = identify_inertia(Plant(robot, config, q0=q0))
+    true, limits = robot.gravity_torque(q0), robot.effort_limits
+    assert np.max(np.abs(first.gravity - true) / limits) > 0.05
+    assert np.max(np.abs(held.gravity - true) / limits) < 0.01
+    assert held.steps < 2 * first.steps

@@ -181,9 +181,12 @@ def holding_torque(probe: _Probe, inertia: np.ndarray, guess: np.ndarray,
         return guess
     cap = np.where(np.isfinite(limits), limits, np.inf)
     torque = np.clip(guess, -cap, cap)
-    acceleration = probe.acceleration(torque, size)
-    # Below this each joint's late motion is within a count or two of the encoders.
-    floor = 2.0 * resolution / (probe.late_span(size) * probe.plant.config.dt) ** 2
+    acceleration, spread = probe.acceleration(torque, size)
+    # Below this each joint's late motion is within a count or two of the encoders, or
+    # within twice the standard error of the repeats' mean (noise): what the
+    # measurement resolves, so that noise does not keep the steps going.
+    floor = np.maximum(2.0 * resolution / (probe.late_span(size) * probe.plant.config.dt) ** 2,
+                       2.0 * spread)
 
     def settled(torque_step: np.ndarray) -> np.ndarray:
         return (np.abs(acceleration) <= floor) | (np.abs(torque_step) <= tolerance)
@@ -195,7 +198,7 @@ def holding_torque(probe: _Probe, inertia: np.ndarray, guess: np.ndarray,
             break
         for _ in range(_HALVINGS):
             trial = np.clip(torque + step, -cap, cap)
-            moved = probe.acceleration(trial, size)
+            moved = probe.acceleration(trial, size)[0]
             if np.linalg.norm(moved) < cost:
                 break
             step *= 0.5
@@ -239,7 +242,7 @@ def _secant(probe: _Probe, j: int, torque: np.ndarray, acceleration: np.ndarray,
     for _ in range(_SECANT_STEPS):
         trial = torque.copy()
         trial[j] = target
-        moved = probe.acceleration(trial, size)
+        moved = probe.acceleration(trial, size)[0]
         if abs(moved[j]) < abs(acceleration[j]):
             torque, acceleration = trial, moved
         if abs(moved[j]) <= floor or moved[j] == reading or target == before:
@@ -348,12 +351,13 @@ class _Probe:
         """Periods between the three readings of :meth:`acceleration`."""
         return (size - size // 4) // 2
 
-    def acceleration(self, torque: np.ndarray, size: int) -> np.ndarray:
+    def acceleration(self, torque: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
         """From rest at the pose, ``torque`` held: the acceleration late in the window.
 
         The second difference of the positions read at periods W/4, W/4 + h and
-        W/4 + 2 h (h = :meth:`late_span`), averaged over the repeats, so that the drives'
-        delay and lag of a few periods, over by W/4, do not enter it.
+        W/4 + 2 h (h = :meth:`late_span`), so that the drives' delay and lag of a few
+        periods, over by W/4, do not enter it; averaged over the repeats, with the
+        standard error of that mean (0 for one repeat).
         """
         plant, span = self.plant, self.late_span(size)
         marks = {size // 4 + i * span: i for i in range(3)}
@@ -371,8 +375,12 @@ class _Probe:
             if len(readings) == 2 and np.array_equal(readings[0], readings[1]):
                 del readings[1]  # nothing random: the same positions again
                 break
-        first, middle, last = np.mean(readings, axis=0)
-        return (last - 2.0 * middle + first) / (span * plant.config.dt) ** 2
+        positions = np.array(readings)
+        each = (positions[:, 2] - 2.0 * positions[:, 1] + positions[:, 0]) / (
+            span * plant.config.dt) ** 2
+        spread = (each.std(axis=0, ddof=1) / np.sqrt(len(each)) if len(each) > 1
+                  else np.zeros(each.shape[1]))
+        return each.mean(axis=0), spread
 
     def _window(self, joint: int, torques: np.ndarray) -> np.ndarray:
         """From the pose at rest, the positions read after ``torques`` on ``joint`` [rad]."""
