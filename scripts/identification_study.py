@@ -28,7 +28,8 @@ compared with Pinocchio's model of the same arm (which the identification never 
    ``ideal``, ``urdf`` and ``industrial``: G's largest error as a share of its joint's
    effort limit, read as -M a_0 from the pulses alone (``hold_tries=0``) and held
    (:func:`~rnc.design.identification.holding_torque`, the default), with the poses the
-   drives cannot hold (|G| past 90 % of a limit) counted apart.
+   drives cannot hold (|G| past 90 % of a limit) counted apart; and the same two on
+   table1 and UR5 at their start under an actuation delay of 0 to 16 periods.
 
 Prints one table per measurement.
 """
@@ -159,6 +160,22 @@ def gravity_table(rows: list[dict]) -> None:
               f"{sum(r['first_guess'] > 0.05 for r in chosen)}")
 
 
+def gravity_under_delay(name: str, delays: tuple[int, ...] = (0, 2, 6, 10, 16)) -> list[dict]:
+    """G's largest error / limit at the start, first guess and held, per delay [periods]."""
+    robot = load_robot(name)
+    q0 = default_q0(robot)
+    true, limits = robot.gravity_torque(q0), robot.effort_limits
+    rows = []
+    for delay in delays:
+        config = PlantConfig(conditions=replace(CONDITIONS["ideal"], delay=delay))
+        row: dict = {"arm": name, "delay": delay}
+        for label, options in (("first_guess", {"hold_tries": 0}), ("held", {})):
+            estimate = identify_inertia(Plant(robot, config, q0=q0), **options)
+            row[label] = float((np.abs(estimate.gravity - true) / limits).max())
+        rows.append(row)
+    return rows
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=8, help="noise seeds (default: 8)")
@@ -201,6 +218,12 @@ def main() -> int:
                              for conditions in ("ideal", "urdf", "industrial")
                              for row in gravity_errors(name, conditions)]
         gravity_table(result["gravity"])
+        result["delay"] = [row for name in ("table1", "ur5") for row in gravity_under_delay(name)]
+        print("G's largest error / effort limit at the start under a delay: arm, periods, "
+              "first guess, held")
+        for row in result["delay"]:
+            print(f"  {row['arm']:8s} {row['delay']:3d}  {row['first_guess']:.4f}  "
+                  f"{row['held']:.4f}")
     if args.json:
         args.json.write_text(json.dumps(result, indent=1))
     return 0
