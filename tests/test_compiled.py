@@ -329,8 +329,8 @@ FIRST_CALL = textwrap.dedent("""
 """)
 
 
-#: The variant a controller without effort limits compiles.
-VARIANT = "no effort limits"
+#: The one variant every kernel compiles (with effort limits or without: inf).
+VARIANT = "neural law"
 
 
 SLOW_LOAD = textwrap.dedent("""
@@ -362,7 +362,7 @@ def _lines(stderr):
     return [line for line in stderr.splitlines() if line.strip()]
 
 
-#: How long the background compile of both variants may take on a loaded machine [s].
+#: How long the background compile may take on a loaded machine [s].
 COMPILE_TIMEOUT = 1800
 
 
@@ -399,7 +399,7 @@ def _copy(compiled_cache, tmp_path):
 def test_compilation_is_cached_on_disk_privately(compiled_cache, tmp_path):
     """A fresh cache, as the rnc command meets it: the first process runs numpy and says
     once that numba compiles in the background; a second one meanwhile starts no other
-    compile; the background process compiles both variants, says so in its log, and the
+    compile; the background process compiles the law, says so in its log, and the
     next process loads them, silently. Made under umask 000, the folders are 0700 and the
     files 0600 all the same."""
     from rnc.control.neural._cache import LOG_NAME
@@ -410,15 +410,15 @@ def test_compilation_is_cached_on_disk_privately(compiled_cache, tmp_path):
     pid = re.search(r"process (\d+), log ", line).group(1)
     assert line == ("rnc: the neural law runs on numpy this time: numba compiles it in the "
                     "background once this command ends, for the next runs (once per machine, "
-                    f"15-40 s on an idle machine; process {pid}, log {root / LOG_NAME})")
+                    f"about a minute on an idle machine; process {pid}, log {root / LOG_NAME})")
     assert first["reason"] == "not compiled yet: " + line.split(": ", 2)[2]
     assert meanwhile["kernel"] == "numpy"
     assert _lines(stderr_meanwhile) == [
         "rnc: the neural law runs on numpy this time: numba's background compile of it is "
         f"under way (process {pid}, log {root / LOG_NAME})"]
     assert (root / LOG_NAME).read_text().splitlines() == [
-        f"rnc: compiling the neural law with numba ({variant}); once per machine, then "
-        f"cached in {root} (15-40 s)" for variant in (VARIANT, "effort limits")]
+        f"rnc: compiling the neural law with numba; once per machine, then cached in {root} "
+        "(about a minute)"]
     folders = [root, *(p for p in root.rglob("*") if p.is_dir())]
     files = [p for p in root.rglob("*") if p.is_file()]
     assert any(p.suffix == ".nbi" for p in files) and any(p.suffix == ".nbc" for p in files)
@@ -429,6 +429,11 @@ def test_compilation_is_cached_on_disk_privately(compiled_cache, tmp_path):
         second, stderr = _first_call(copy, background=background)
         assert second["compile"][VARIANT]["cache"] == "hit" and second["kernel"] == "numba"
         assert _lines(stderr) == []  # the notice comes with a compilation only
+    # With effort limits or without: one compiled signature, loaded.
+    limited, stderr = _first_call(copy, prelude=LIMITED_CALL)
+    assert limited["kernel"] == "numba" and list(limited["compile"]) == [VARIANT]
+    assert limited["compile"][VARIANT]["cache"] == "hit"
+    assert _lines(stderr) == []
     slow, stderr = _first_call(copy, prelude=SLOW_LOAD)
     assert slow["compile"][VARIANT]["cache"] == "hit" and slow["compile"][VARIANT]["seconds"] > 1.5
     assert _lines(stderr) == []  # however long the loading takes
@@ -495,7 +500,7 @@ STOP_AT_MISS = textwrap.dedent("""
 """)
 
 
-#: A controller with effort limits (the other variant), reported; the process ends there.
+#: A controller with effort limits (the same compiled variant), reported; the process ends.
 LIMITED_CALL = textwrap.dedent("""
     import json, os, sys
     import numpy as np
@@ -513,7 +518,7 @@ def test_a_damaged_cache_file_is_deleted_said_once_and_read_as_a_miss(compiled_c
     """A data file cut short: deleted, said once with its name, and a cache miss, which
     compiles and caches as a fresh cache's miss does (the fixture compiles one)."""
     root, folder = _copy(compiled_cache, tmp_path)
-    data = sorted(folder.glob("*.nbc"))[0]  # .1.nbc: the first variant, no effort limits
+    (data,) = folder.glob("*.nbc")  # the one compiled variant
     size = data.stat().st_size
     with data.open("r+b") as handle:
         handle.truncate(size // 3)
@@ -522,12 +527,9 @@ def test_a_damaged_cache_file_is_deleted_said_once_and_read_as_a_miss(compiled_c
     (line,) = _lines(stderr)
     assert line.startswith(f"rnc: removed a damaged cache file of the compiled neural law, "
                            f"{data} (UnpicklingError: ")
-    assert line.endswith("; compiling it again (15-40 s, once)")
+    assert line.endswith("; compiling it again (about a minute, once)")
     assert not data.exists()
-    # The other variant's file is untouched, and still loads.
-    report, stderr = _first_call(root, prelude=LIMITED_CALL)
-    assert report["kernel"] == "numba" and report["compile"]["effort limits"]["cache"] == "hit"
-    assert _lines(stderr) == []
+    assert list(folder.glob("*.nbi"))  # only the damaged data file went, not the index
 
 
 @needs_numba

@@ -162,7 +162,7 @@ def _damaged(path: str, error: BaseException) -> None:
         REMOVED.add(path)
         text = " ".join(str(error).split())[:120]
         _say(f"rnc: removed a damaged cache file of the compiled neural law, {path} "
-             f"({type(error).__name__}: {text}); compiling it again (15-40 s, once)")
+             f"({type(error).__name__}: {text}); compiling it again (about a minute, once)")
 
 
 class _CacheFile(caching.IndexDataCacheFile):
@@ -285,7 +285,7 @@ class NoCache(caching.NullCache):
 LOCK_NAME = "compiling.lock"
 LOG_NAME = "compile.log"
 #: A lock older than this is stale whatever its process id says (reused ids) [s]: a
-#: compile takes 15-40 s on an idle machine, minutes on a loaded one.
+#: compile takes about a minute on an idle machine, minutes on a loaded one.
 STALE_LOCK_SECONDS = 1800.0
 
 
@@ -364,8 +364,8 @@ def compile_in_background(command: list[str], cwd: Path, env: dict[str, str]) ->
             raise
         handle.write(f"{process.pid}\n")
     return (f"numba compiles it in the background once this command ends, for the next "
-            f"runs (once per machine, 15-40 s on an idle machine; process {process.pid}, log "
-            f"{log})")
+            f"runs (once per machine, about a minute on an idle machine; process "
+            f"{process.pid}, log {log})")
 
 
 #: The longest a background compile waits for the command that started it [s]: past

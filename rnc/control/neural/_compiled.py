@@ -334,11 +334,14 @@ def _fingerprint() -> str:
 _ARMS = _entry_point(_fingerprint())
 
 
-def _say_compiling(name: str) -> None:
-    _cache._say(f"rnc: compiling the neural law with numba ({name}); once per machine, then "
-                f"cached in {_cache.cache_root()} (15-40 s)")
+def _say_compiling() -> None:
+    _cache._say(f"rnc: compiling the neural law with numba; once per machine, then cached "
+                f"in {_cache.cache_root()} (about a minute)")
 
-#: The first call of each entry point variant in this process: seconds, and cache hit.
+#: The name of the one compiled variant in :func:`compile_report`: every kernel, one arm
+#: or a batch, with effort limits or without (inf), calls the same signature.
+VARIANT: Final = "neural law"
+#: The first call of the entry point in this process: seconds, and cache hit.
 _FIRST_CALLS: dict[str, dict[str, Any]] = {}
 #: Whether the kernel being built leaves a cache miss to a background process.
 _DEFER = [False]
@@ -361,13 +364,13 @@ def _start_warming() -> str:
 
 
 def warm(after: int | None = None) -> int:
-    """Compile and cache every variant of the entry point (the background compile).
+    """Compile and cache the entry point (the background compile).
 
     Runs at the lowest priority, and once process ``after`` (the command that needed the
     law, when given) has ended, so that the command keeps its cores.
 
     Returns:
-        The exit status: 0 when every variant is cached, 1 when one failed (said).
+        The exit status: 0 when it is cached, 1 when it failed (said).
     """
     with contextlib.suppress(OSError):
         os.nice(19)
@@ -375,21 +378,21 @@ def warm(after: int | None = None) -> int:
     try:
         if after is not None:
             _cache.wait_for(after)
-        for effort in (None, np.ones(2)):  # the two variants (any arm: the same signature)
-            if CompiledKernel.build(2, NeuralConfig(), False, effort) is None:
-                print(f"rnc: compiling the neural law failed: {BROKEN}", file=sys.stderr)
-                status = 1
+        # Any arm: one signature for every kernel.
+        if CompiledKernel.build(2, NeuralConfig(), False, None) is None:
+            print(f"rnc: compiling the neural law failed: {BROKEN}", file=sys.stderr)
+            status = 1
     finally:
         _cache.release()
     return status
 
 
 def compile_report() -> dict[str, dict[str, Any]]:
-    """What the first call of each compiled variant cost in this process.
+    """What the first call of the compiled entry point cost in this process.
 
-    Keys name the variant (``arm`` or ``batch``, with or without effort limits); values
-    hold ``seconds`` (compiling, or loading numba's disk cache) and ``cache`` (``hit``:
-    loaded; ``miss``: compiled, then saved).
+    One key, :data:`VARIANT`, once a kernel was built; its value holds ``seconds``
+    (compiling, or loading numba's disk cache) and ``cache`` (``hit``: loaded; ``miss``:
+    compiled, then saved).
     """
     return {name: dict(entry) for name, entry in _FIRST_CALLS.items()}
 
@@ -483,8 +486,12 @@ class CompiledKernel(NeuralKernel):
                 view = view[0] if name != "lyapunov" else vw[0, -len(SCALARS):][:1].reshape(())
             setattr(self, name, view)
         self._buffers = (mw, dw, vw)
-        self._effort = None if self.effort_limit is None else np.ascontiguousarray(
-            np.broadcast_to(np.asarray(self.effort_limit, dtype=float), (arms, d)))
+        # Without limits, inf: the clip is then the identity (the same bits), and every
+        # kernel calls one compiled signature (a None would compile a second, 27 s more).
+        # A copy: a broadcast view is read-only, which numba types as another signature.
+        self._effort = np.array(np.broadcast_to(
+            np.inf if self.effort_limit is None else np.asarray(self.effort_limit, dtype=float),
+            (arms, d)))
         # The entry point's leading arguments, the same at every step.
         self._head = (mw, dw, vw, self._effort, d, m, self.anti_windup)
 
@@ -494,8 +501,7 @@ class CompiledKernel(NeuralKernel):
         The entry point then compiles nothing more: a call with other argument types
         raises TypeError (:meth:`step` converts its inputs then).
         """
-        name = "effort limits" if self._effort is not None else "no effort limits"
-        if name in _FIRST_CALLS:
+        if VARIANT in _FIRST_CALLS:
             return
         hits = sum(_ARMS.stats.cache_hits.values())
         # The inputs compile as read-only strided arrays, which take any float64 array of
@@ -508,17 +514,17 @@ class CompiledKernel(NeuralKernel):
             *self._buffers, self._effort, self._d, self._m, self.anti_windup, 0.0, True,
             *(template,) * 5, np.empty(self._shape)))
         _ARMS.disable_compile(False)
-        # Loading the disk cache takes a fraction of a second; compiling 15-40 s, once per
-        # machine: the cache says when it is that (a miss), rather than hang silently.
+        # Loading the disk cache takes a fraction of a second; compiling about a minute,
+        # once per machine: the cache says when it is that (a miss), rather than hang.
         removed = len(_cache.REMOVED)
         # Without a disk cache a background compile would be lost: compile here.
         defer = _DEFER[0] and not isinstance(_ARMS._cache, _cache.NoCache)
 
         def compiling() -> None:
             if defer:  # leave it to a background process (build): nothing is compiled here
-                raise _cache.Deferred(name)
+                raise _cache.Deferred(VARIANT)
             if len(_cache.REMOVED) == removed:  # else the removal's notice said it
-                _say_compiling(name)
+                _say_compiling()
 
         _cache.on_miss = compiling
         start = time.perf_counter()
@@ -530,7 +536,7 @@ class CompiledKernel(NeuralKernel):
                 _ARMS.disable_compile()
         seconds = time.perf_counter() - start
         hit = sum(_ARMS.stats.cache_hits.values()) > hits
-        _FIRST_CALLS[name] = {"seconds": seconds, "cache": "hit" if hit else "miss"}
+        _FIRST_CALLS[VARIANT] = {"seconds": seconds, "cache": "hit" if hit else "miss"}
 
     def _advance(self, dt: float, first: bool, q: np.ndarray, v: np.ndarray,
                  q_ref: np.ndarray, v_ref: np.ndarray, previous: np.ndarray) -> np.ndarray:

@@ -9,8 +9,8 @@ compiled kernel is chosen whenever numba imports; the environment variable
 compile the law, the numpy kernel runs instead, with a :class:`KernelFallbackWarning`.
 :func:`kernel_report` tells which kernel runs and what compiling or loading it cost.
 
-Compiling takes 15-40 s on an idle machine, once. The library compiles when a kernel is
-built (before a robot's first control period, never inside one). The ``rnc`` command sets
+Compiling takes about a minute on an idle machine, once. The library compiles when a
+kernel is built (before a robot's first control period, never inside one). The ``rnc`` command sets
 :data:`BACKGROUND_ENV` instead, so that its first run is no slower than numpy: with
 ``auto``, a law not cached yet runs on numpy in that process (said once) while a detached
 process compiles and caches it for the next runs; ``numba`` asked for compiles at once.
