@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -331,16 +332,9 @@ class _Probe:
         profile = np.zeros(size)
         profile[: max(1, size // 2)] = 1.0
         weight = dt * dt * float(np.sum((size - np.arange(size)) * profile))
-        readings = []
-        for _ in range(self.repeats):
-            readings.append([self._window(joint, level * profile)
-                             for level in (0.0, pulse, 2.0 * pulse)])
-            if len(readings) == 2 and np.array_equal(readings[0], readings[1]):
-                # Nothing random in the arm or its sensors (a noiseless simulation):
-                # more repeats would read the same positions again.
-                del readings[1]
-                break
-        moves = np.mean(readings, axis=0)
+        moves = np.mean(self._repeated(lambda: [self._window(joint, level * profile)
+                                                for level in (0.0, pulse, 2.0 * pulse)]),
+                        axis=0)
         rest = moves[0] / (dt * dt * size * (size + 1) / 2)
         second = moves[2][joint] - moves[0][joint]
         share = (moves[1][joint] - moves[0][joint]) / second if second > 0 else 0.0
@@ -359,41 +353,55 @@ class _Probe:
         periods, over by W/4, do not enter it; averaged over the repeats, with the
         standard error of that mean (0 for one repeat).
         """
-        plant, span = self.plant, self.late_span(size)
-        marks = {size // 4 + i * span: i for i in range(3)}
-        readings = []
-        for _ in range(self.repeats):
-            plant.reset_state(*self.start)
-            positions = np.zeros((3, plant.model.nv))
-            for k in range(1, max(marks) + 1):
-                plant.step(torque)
-                if k in marks:
-                    positions[marks[k]] = plant.measure()[0]
-            self.steps += max(marks)
-            self.drift = max(self.drift, float(np.abs(plant.q - self.start[0]).max()))
-            readings.append(positions)
-            if len(readings) == 2 and np.array_equal(readings[0], readings[1]):
-                del readings[1]  # nothing random: the same positions again
-                break
-        positions = np.array(readings)
+        span = self.late_span(size)
+        marks = [size // 4 + i * span for i in range(3)]
+        held = np.broadcast_to(torque, (marks[-1], len(torque)))
+        positions = self._repeated(lambda: self._positions(held, marks))
         each = (positions[:, 2] - 2.0 * positions[:, 1] + positions[:, 0]) / (
-            span * plant.config.dt) ** 2
+            span * self.plant.config.dt) ** 2
         spread = (each.std(axis=0, ddof=1) / np.sqrt(len(each)) if len(each) > 1
                   else np.zeros(each.shape[1]))
         return each.mean(axis=0), spread
 
     def _window(self, joint: int, torques: np.ndarray) -> np.ndarray:
         """From the pose at rest, the positions read after ``torques`` on ``joint`` [rad]."""
+        applied = np.zeros((len(torques), self.plant.model.nv))
+        applied[:, joint] = torques
+        before, after = self._positions(applied, [0, len(torques)])
+        return after - before
+
+    def _repeated(self, read: Callable[[], Any]) -> np.ndarray:
+        """``read()`` once per repeat, stacked; two that read the same positions end them.
+
+        The same positions twice: nothing random in the arm or its sensors (a noiseless
+        simulation), and more repeats would read them again.
+        """
+        readings = []
+        for _ in range(self.repeats):
+            readings.append(read())
+            if len(readings) == 2 and np.array_equal(readings[0], readings[1]):
+                del readings[1]
+                break
+        return np.array(readings)
+
+    def _positions(self, torques: np.ndarray, marks: list[int]) -> np.ndarray:
+        """From the pose at rest, ``torques[k]`` in period k: positions after each mark.
+
+        ``marks``: periods, increasing (0: at rest); the rows of ``torques`` up to the
+        last are applied. Returns (len(marks), d) [rad or m].
+        """
         plant = self.plant
         plant.reset_state(*self.start)
-        before = plant.measure()[0].copy()
-        tau = np.zeros(plant.model.nv)
-        for torque in torques:
-            tau[joint] = torque
-            plant.step(tau)
-        self.steps += len(torques)
+        read = np.zeros((len(marks), plant.model.nv))
+        done = 0
+        for i, mark in enumerate(marks):
+            for torque in torques[done:mark]:
+                plant.step(torque)
+            done = mark
+            read[i] = plant.measure()[0]
+        self.steps += done
         self.drift = max(self.drift, float(np.abs(plant.q - self.start[0]).max()))
-        return plant.measure()[0] - before
+        return read
 
 
 #: The identification shows a progress bar once it has taken this long [s].
