@@ -287,13 +287,16 @@ def _entry_point(fingerprint: str) -> Any:
 
     def arms(mw, dw, vw, effort, d, m, anti_windup, dt, first, q, v, q_ref, v_ref,
              previous, out):  # pragma: no cover (compiled)
-        """Every arm's step; 0: done, 1: an input is not shaped (arms, d)."""
+        """Every arm's step; 0: done, 1: an input is not shaped (arms, d).
+
+        ``effort`` is always an array: inf where an arm has no limit
+        (:meth:`CompiledKernel._pack`).
+        """
         _ = fingerprint  # in the cache key (see _entry_point)
         count = out.shape[0]
         if (_misshaped(q, count, d) or _misshaped(v, count, d) or _misshaped(q_ref, count, d)
                 or _misshaped(v_ref, count, d) or _misshaped(previous, count, d)
-                or _misshaped(out, count, d)
-                or (effort is not None and _misshaped(effort, count, d))):
+                or _misshaped(out, count, d) or _misshaped(effort, count, d)):
             return 1
         _batch(mw, dw, vw, effort, d, m, anti_windup, dt, first, q, v, q_ref, v_ref,
                previous, out)
